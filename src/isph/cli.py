@@ -1,0 +1,217 @@
+"""The ``isph`` command line.
+
+Every user mistake ends in one line on stderr naming the problem and exit code 2;
+tracebacks are reserved for bugs.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import sys
+import time
+from pathlib import Path
+from typing import Sequence
+
+from . import __version__
+
+EXIT_USAGE = 2
+
+
+class UserError(Exception):
+    """A mistake in the user's input; reported as one line, never a traceback."""
+
+
+class _Parser(argparse.ArgumentParser):
+    """argparse with one-line errors (no usage dump)."""
+
+    def error(self, message: str):  # noqa: D401 - argparse API
+        self.exit(EXIT_USAGE, f"{self.prog}: error: {message}\n")
+
+
+def _bounded_float(lo: float, hi: float):
+    def parse(text: str) -> float:
+        try:
+            value = float(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
+        if not (math.isfinite(value) and lo <= value <= hi):
+            raise argparse.ArgumentTypeError(f"must be between {lo} and {hi}, got {text}")
+        return value
+
+    return parse
+
+
+def _int_at_least(lo: int):
+    def parse(text: str) -> int:
+        try:
+            value = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"expected an integer, got {text!r}") from None
+        if value < lo:
+            raise argparse.ArgumentTypeError(f"must be at least {lo}, got {value}")
+        return value
+
+    return parse
+
+
+def _choice(*choices: str):
+    def parse(text: str) -> str:
+        if text not in choices:
+            raise argparse.ArgumentTypeError(f"invalid choice {text!r} (choose from {', '.join(choices)})")
+        return text
+
+    return parse
+
+
+def _square_count(text: str) -> int:
+    value = _int_at_least(16)(text)
+    if math.isqrt(value) ** 2 != value:
+        raise argparse.ArgumentTypeError(f"{value} is not a perfect square (uniform nodes need N = m^2)")
+    return value
+
+
+def _output_dir(text: str) -> Path:
+    path = Path(text)
+    if path.exists() and not path.is_dir():
+        raise argparse.ArgumentTypeError(f"{text} exists and is not a directory")
+    return path
+
+
+# ---------------------------------------------------------------------------- accuracy
+
+
+def _add_accuracy(sub) -> None:
+    from .accuracy import DEFAULT_H_OVER_DX, DEFAULT_N, DEFAULT_SEED, FIELDS
+    from .kernels import KERNELS
+    from .operators import SCHEMES
+
+    p = sub.add_parser(
+        "accuracy",
+        help="gradient-accuracy study of the paper's section 4 (all schemes, uniform and random nodes)",
+        description=(
+            "Differentiate a test function on N nodes in the unit square with every gradient scheme, "
+            "on uniform (cell-centred lattice) and quasi-random (scrambled Halton) nodes, and report "
+            "the mean absolute error of eq. (33) in the inner area and in the band within 2 dx of the "
+            "edge. Writes accuracy.csv, accuracy.json and accuracy.png to --out."
+        ),
+    )
+    p.add_argument("--out", type=_output_dir, required=True, help="directory for the outputs (created if missing)")
+    p.add_argument("--function", choices=sorted(FIELDS), default="poly2",
+                   help="test field: poly2 = x^2 + y^2 + x y (the paper's second-order polynomial, default); "
+                        "sincos = sin(pi x) cos(pi y), a smooth non-polynomial field")
+    p.add_argument("--n", type=_square_count, nargs="+", default=list(DEFAULT_N), metavar="N",
+                   help=f"node counts, perfect squares (default: {' '.join(map(str, DEFAULT_N))})")
+    p.add_argument("--h-over-dx", type=_bounded_float(0.6, 4.0), default=DEFAULT_H_OVER_DX,
+                   help=f"smoothing length over node spacing, 0.6-4 (default {DEFAULT_H_OVER_DX})")
+    p.add_argument("--schemes", nargs="+", choices=list(SCHEMES), default=list(SCHEMES), metavar="SCHEME",
+                   help=f"gradient schemes to compare: {', '.join(SCHEMES)} (default: all)")
+    p.add_argument("--kernel", choices=sorted(KERNELS), default="cubic_spline",
+                   help="smoothing kernel (default cubic_spline)")
+    p.add_argument("--seed", type=_int_at_least(0), default=DEFAULT_SEED,
+                   help=f"seed of the scrambled Halton sequence (default {DEFAULT_SEED})")
+    p.add_argument("--repeats", type=_int_at_least(1), default=3,
+                   help="timing repeats per scheme and N; the best is reported (default 3)")
+    p.set_defaults(func=_cmd_accuracy)
+
+
+def _cmd_accuracy(args) -> int:
+    from .accuracy import FIELDS, format_table, run_accuracy, write_outputs
+    from .plots import plot_accuracy
+
+    field = FIELDS[args.function]
+    ns = sorted(set(args.n))
+    print(f"isph accuracy: f = {field.formula}, h/dx = {args.h_over_dx}, kernel {args.kernel}, "
+          f"N = {', '.join(map(str, ns))}")
+    t0 = time.perf_counter()
+    records, fallbacks = run_accuracy(
+        schemes=args.schemes, ns=ns, function=args.function, h_over_dx=args.h_over_dx,
+        seed=args.seed, kernel=args.kernel, repeats=args.repeats, log=print,
+    )
+    print()
+    print(format_table(records))
+    used = {k: v for k, v in fallbacks.items() if v}
+    if used:
+        print("\nrank-deficient stencils that used a fallback row (SFDI, else standard SPH) (scheme, layout, N: count):")
+        for (s, layout, n), count in sorted(used.items()):
+            print(f"  {s}, {layout}, {n}: {count}")
+    else:
+        print("\nno stencil needed a fallback row")
+    paths = write_outputs(records, args.out)
+    png = plot_accuracy(records, args.out / "accuracy.png",
+                        title=f"f = {field.formula}, h/dx = {args.h_over_dx}")
+    print(f"\nwrote {paths['csv']}, {paths['json']} and {png} ({time.perf_counter() - t0:.1f} s)")
+    return 0
+
+
+# ---------------------------------------------------------------------------- bench
+
+
+def _add_bench(sub) -> None:
+    p = sub.add_parser(
+        "bench",
+        help="time the building blocks (neighbour search, gradient schemes)",
+        description=(
+            "Best-of-repeats wall times of the real code paths after a warm-up call: the neighbour "
+            "search on uniformly random particles in the unit square (h = 1.3 dx), and prepare/apply "
+            "of every gradient scheme on scrambled-Halton nodes. Prints a table; --out also writes bench.json."
+        ),
+    )
+    p.add_argument("targets", nargs="*", type=_choice("neighbours", "gradients"), metavar="TARGET",
+                   help="what to time: neighbours, gradients (default: both)")
+    p.add_argument("--n", type=_int_at_least(16), nargs="+", default=None, metavar="N",
+                   help="particle counts (default: 1e4 1e5 1e6 for neighbours, 1e4 1e5 4e5 for gradients)")
+    p.add_argument("--repeats", type=_int_at_least(1), default=3, help="repetitions; the best is kept (default 3)")
+    p.add_argument("--out", type=_output_dir, default=None, help="directory for bench.json (optional)")
+    p.set_defaults(func=_cmd_bench)
+
+
+def _cmd_bench(args) -> int:
+    import json
+
+    from .bench import bench_gradients, bench_neighbours, environment, format_records, records_as_dicts
+
+    targets = args.targets or ["neighbours", "gradients"]
+    print(f"isph bench: {environment()}")
+    records = []
+    if "neighbours" in targets:
+        records += bench_neighbours(args.n or [10_000, 100_000, 1_000_000], repeats=args.repeats)
+    if "gradients" in targets:
+        records += bench_gradients(args.n or [10_000, 100_000, 400_000], repeats=args.repeats)
+    print(format_records(records))
+    if args.out is not None:
+        args.out.mkdir(parents=True, exist_ok=True)
+        path = args.out / "bench.json"
+        path.write_text(json.dumps({"environment": environment(), "records": records_as_dicts(records)}, indent=1))
+        print(f"wrote {path}")
+    return 0
+
+
+# ---------------------------------------------------------------------------- entry point
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = _Parser(prog="isph", description="Incompressible SPH for violent free-surface flows (C1_KI ISPH).")
+    parser.add_argument("--version", action="version", version=f"isph {__version__}")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
+    sub.required = True
+    _add_accuracy(sub)
+    _add_bench(sub)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        return args.func(args)
+    except UserError as exc:
+        print(f"isph {args.command}: error: {exc}", file=sys.stderr)
+        return EXIT_USAGE
+    except KeyboardInterrupt:
+        print(f"isph {args.command}: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

@@ -1,0 +1,199 @@
+"""Neighbour search: a compiled cell-linked list that returns CSR neighbour lists.
+
+Row ``i`` of a :class:`NeighbourList` holds every particle ``j`` (``i`` itself
+included) with ``|r_i - r_j|^2 < radius^2``; pairs exactly at the support radius
+are excluded, which is harmless because every kernel vanishes there. Pair
+vectors follow METHOD.md's notation ``r_ij = r_i - r_j``.
+
+The search bins particles into square cells of side >= radius (counting sort),
+then makes two passes over the particles in parallel: one counts the
+neighbours of each particle, the other fills the CSR arrays. Both passes use
+the same distance test, so counts and fills agree exactly.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numba
+import numpy as np
+
+#: Largest number of cells the grid may have per particle; sparse sets get coarser cells.
+_MAX_CELLS_PER_PARTICLE = 4
+
+
+@dataclass(frozen=True)
+class NeighbourList:
+    """CSR neighbour lists with per-pair geometry.
+
+    Attributes:
+        offsets: (N+1,) int64 row offsets; row i is ``offsets[i]:offsets[i+1]``.
+        indices: (nnz,) int32 neighbour indices ``j`` (self included).
+        xij, yij: (nnz,) components of ``r_i - r_j`` (m).
+        rij: (nnz,) distances ``|r_i - r_j|`` (m).
+        radius: the search radius (m).
+    """
+
+    offsets: np.ndarray
+    indices: np.ndarray
+    xij: np.ndarray
+    yij: np.ndarray
+    rij: np.ndarray
+    radius: float
+
+    @property
+    def n(self) -> int:
+        """Number of particles (rows)."""
+        return self.offsets.shape[0] - 1
+
+    @property
+    def nnz(self) -> int:
+        """Number of stored pairs."""
+        return self.indices.shape[0]
+
+    def counts(self) -> np.ndarray:
+        """Neighbours per particle, self included."""
+        return np.diff(self.offsets)
+
+    def row_of_pairs(self) -> np.ndarray:
+        """The row index ``i`` of every stored pair (length nnz)."""
+        return np.repeat(np.arange(self.n, dtype=np.int32), self.counts())
+
+
+@numba.njit(cache=True)
+def _bin_particles(x, y, x0, y0, cell, nx, ny):
+    """Counting sort of particles into cells; returns (cell_of, cell_start, sorted_ids)."""
+    n = x.shape[0]
+    ncell = nx * ny
+    cell_of = np.empty(n, dtype=np.int64)
+    counts = np.zeros(ncell + 1, dtype=np.int64)
+    for i in range(n):
+        cx = min(int((x[i] - x0) / cell), nx - 1)
+        cy = min(int((y[i] - y0) / cell), ny - 1)
+        c = cy * nx + cx
+        cell_of[i] = c
+        counts[c + 1] += 1
+    for c in range(ncell):
+        counts[c + 1] += counts[c]
+    cell_start = counts.copy()
+    fill = counts[:-1].copy()
+    sorted_ids = np.empty(n, dtype=np.int64)
+    for i in range(n):
+        c = cell_of[i]
+        sorted_ids[fill[c]] = i
+        fill[c] += 1
+    return cell_of, cell_start, sorted_ids
+
+
+@numba.njit(cache=True, parallel=True)
+def _count_pass(xs, ys, r2max, cell_of, cell_start, sorted_ids, nx, ny, counts):
+    """Neighbours of every particle; particles visited in cell order for locality."""
+    n = xs.shape[0]
+    for s in numba.prange(n):
+        i = sorted_ids[s]
+        c = cell_of[i]
+        cx = c % nx
+        cy = c // nx
+        xi = xs[s]
+        yi = ys[s]
+        k = 0
+        for gy in range(max(cy - 1, 0), min(cy + 2, ny)):
+            for gx in range(max(cx - 1, 0), min(cx + 2, nx)):
+                g = gy * nx + gx
+                for t in range(cell_start[g], cell_start[g + 1]):
+                    dx = xi - xs[t]
+                    dy = yi - ys[t]
+                    if dx * dx + dy * dy < r2max:
+                        k += 1
+        counts[i] = k
+
+
+@numba.njit(cache=True, parallel=True)
+def _fill_pass(xs, ys, r2max, cell_of, cell_start, sorted_ids, nx, ny, offsets, indices, xij, yij, rij):
+    """Write the CSR rows counted by :func:`_count_pass` (same test, same order)."""
+    n = xs.shape[0]
+    for s in numba.prange(n):
+        i = sorted_ids[s]
+        c = cell_of[i]
+        cx = c % nx
+        cy = c // nx
+        xi = xs[s]
+        yi = ys[s]
+        k = offsets[i]
+        for gy in range(max(cy - 1, 0), min(cy + 2, ny)):
+            for gx in range(max(cx - 1, 0), min(cx + 2, nx)):
+                g = gy * nx + gx
+                for t in range(cell_start[g], cell_start[g + 1]):
+                    dx = xi - xs[t]
+                    dy = yi - ys[t]
+                    d2 = dx * dx + dy * dy
+                    if d2 < r2max:
+                        indices[k] = sorted_ids[t]
+                        xij[k] = dx
+                        yij[k] = dy
+                        rij[k] = np.sqrt(d2)
+                        k += 1
+
+
+def _grid(x: np.ndarray, y: np.ndarray, radius: float) -> tuple[float, float, float, int, int]:
+    """Cell grid covering the particles: origin, cell size (>= radius) and shape."""
+    x0, x1 = float(x.min()), float(x.max())
+    y0, y1 = float(y.min()), float(y.max())
+    cell = float(radius)
+    max_cells = max(_MAX_CELLS_PER_PARTICLE * x.shape[0], 1024)
+    while True:
+        nx = int((x1 - x0) / cell) + 1
+        ny = int((y1 - y0) / cell) + 1
+        if nx * ny <= max_cells:
+            return x0, y0, cell, nx, ny
+        cell *= 2.0  # coarser cells stay correct: a 3x3 block still covers the radius
+
+
+def find_neighbours(positions: np.ndarray, radius: float) -> NeighbourList:
+    """All pairs closer than ``radius`` (self pairs included), as CSR lists.
+
+    Args:
+        positions: (N, 2) particle positions (m).
+        radius: search radius (m), typically the kernel support 2h.
+    """
+    positions = np.asarray(positions, dtype=np.float64)
+    if positions.ndim != 2 or positions.shape[1] != 2:
+        raise ValueError(f"positions must have shape (N, 2), got {positions.shape}")
+    if not np.isfinite(radius) or radius <= 0.0:
+        raise ValueError(f"search radius must be positive and finite, got {radius}")
+    n = positions.shape[0]
+    if n == 0:
+        empty_f = np.empty(0, dtype=np.float64)
+        return NeighbourList(np.zeros(1, np.int64), np.empty(0, np.int32), empty_f, empty_f, empty_f, radius)
+    if not np.all(np.isfinite(positions)):
+        raise ValueError("positions contain non-finite values")
+    x = np.ascontiguousarray(positions[:, 0])
+    y = np.ascontiguousarray(positions[:, 1])
+    x0, y0, cell, nx, ny = _grid(x, y, radius)
+    cell_of, cell_start, sorted_ids = _bin_particles(x, y, x0, y0, cell, nx, ny)
+    xs = x[sorted_ids]
+    ys = y[sorted_ids]
+    r2max = float(radius) ** 2
+    counts = np.empty(n, dtype=np.int64)
+    _count_pass(xs, ys, r2max, cell_of, cell_start, sorted_ids, nx, ny, counts)
+    offsets = np.zeros(n + 1, dtype=np.int64)
+    np.cumsum(counts, out=offsets[1:])
+    nnz = int(offsets[-1])
+    indices = np.empty(nnz, dtype=np.int32)
+    xij = np.empty(nnz, dtype=np.float64)
+    yij = np.empty(nnz, dtype=np.float64)
+    rij = np.empty(nnz, dtype=np.float64)
+    _fill_pass(xs, ys, r2max, cell_of, cell_start, sorted_ids, nx, ny, offsets, indices, xij, yij, rij)
+    return NeighbourList(offsets, indices, xij, yij, rij, float(radius))
+
+
+def brute_force_neighbours(positions: np.ndarray, radius: float) -> list[set[int]]:
+    """Reference for tests: the neighbour set of every particle by an O(N^2) scan."""
+    positions = np.asarray(positions, dtype=np.float64)
+    out = []
+    r2max = float(radius) ** 2
+    for i in range(positions.shape[0]):
+        d = positions[i] - positions
+        d2 = d[:, 0] * d[:, 0] + d[:, 1] * d[:, 1]
+        out.append(set(np.flatnonzero(d2 < r2max).tolist()))
+    return out

@@ -1,0 +1,41 @@
+"""Interchangeable pressure-gradient schemes, selected by name.
+
+``get_scheme("c1ki").prepare(stencil).gradient(p)`` is the whole interface.
+"""
+
+from __future__ import annotations
+
+from .base import GradientOperator, GradientScheme
+from .c1ki import C1KIGradient
+from .mls import MLSGradient
+from .sfdi import SFDIGradient
+from .sph import SPHGradient
+from .stencil import Stencil
+
+#: Registry of gradient schemes; the key is the name users type.
+SCHEMES: dict[str, type[GradientScheme]] = {
+    cls.name: cls for cls in (SPHGradient, SFDIGradient, MLSGradient, C1KIGradient)
+}
+
+DEFAULT_SCHEME = "c1ki"
+
+
+class UnknownSchemeError(ValueError):
+    """Raised for a scheme name not in :data:`SCHEMES`."""
+
+
+def get_scheme(name: str) -> GradientScheme:
+    """Instantiate the scheme registered as ``name``."""
+    try:
+        cls = SCHEMES[name]
+    except KeyError:
+        raise UnknownSchemeError(
+            f"unknown gradient scheme {name!r}; choose one of {', '.join(SCHEMES)}"
+        ) from None
+    return cls()
+
+
+__all__ = [
+    "SCHEMES", "DEFAULT_SCHEME", "GradientOperator", "GradientScheme", "Stencil",
+    "UnknownSchemeError", "get_scheme", "C1KIGradient", "MLSGradient", "SFDIGradient", "SPHGradient",
+]
