@@ -41,19 +41,20 @@ class GradientOperator:
         return int(np.count_nonzero(self.fallback))
 
     def gradient(self, f: np.ndarray) -> np.ndarray:
-        """(N, 2) gradient of the particle field ``f`` (N,)."""
+        """(n_rows, 2) gradient of the particle field ``f`` (N,)."""
         f = np.asarray(f, dtype=np.float64)
-        out = np.empty((f.shape[0], 2))
+        out = np.empty((self.gx.shape[0], 2))
         out[:, 0] = self.gx @ f
         out[:, 1] = self.gy @ f
         return out
 
 
-def csr_from_stencil(stencil: Stencil, data: np.ndarray) -> sp.csr_matrix:
-    """A CSR matrix with the stencil's sparsity and the given pair data."""
+def csr_from_stencil(stencil: Stencil, data: np.ndarray, n_rows: int | None = None) -> sp.csr_matrix:
+    """A CSR matrix with the sparsity of the stencil's first ``n_rows`` rows and the given pair data."""
     nl = stencil.neighbours
-    n = nl.n
-    return sp.csr_matrix((data, nl.indices, nl.offsets), shape=(n, n))
+    n_rows = nl.n if n_rows is None else n_rows
+    nnz = int(nl.offsets[n_rows])
+    return sp.csr_matrix((data[:nnz], nl.indices[:nnz], nl.offsets[:n_rows + 1]), shape=(n_rows, nl.n))
 
 
 class GradientScheme(ABC):
@@ -64,15 +65,25 @@ class GradientScheme(ABC):
     #: one-line description for listings
     summary: str = ""
 
-    def prepare(self, stencil: Stencil) -> GradientOperator:
-        """Build the operator for one particle configuration."""
-        nnz = stencil.neighbours.nnz
+    def prepare(self, stencil: Stencil, n_rows: int | None = None) -> GradientOperator:
+        """Build the operator for one particle configuration.
+
+        Only the first ``n_rows`` particles (default: all) get a gradient row; all
+        particles serve as neighbours. The solver passes the fluid count, since
+        fluid particles are stored first.
+        """
+        nl = stencil.neighbours
+        n_rows = nl.n if n_rows is None else int(n_rows)
+        offsets = nl.offsets[:n_rows + 1]
+        nnz = int(offsets[-1])
         cx = np.empty(nnz)
         cy = np.empty(nnz)
-        fallback = np.zeros(stencil.n, dtype=np.bool_)
-        self._fill(stencil, cx, cy, fallback)
-        return GradientOperator(csr_from_stencil(stencil, cx), csr_from_stencil(stencil, cy), fallback, self.name)
+        fallback = np.zeros(n_rows, dtype=np.bool_)
+        self._fill(stencil, offsets, cx, cy, fallback)
+        return GradientOperator(csr_from_stencil(stencil, cx, n_rows), csr_from_stencil(stencil, cy, n_rows),
+                                fallback, self.name)
 
     @abstractmethod
-    def _fill(self, stencil: Stencil, cx: np.ndarray, cy: np.ndarray, fallback: np.ndarray) -> None:
-        """Write the pair coefficients of d/dx and d/dy, and flag fallbacks."""
+    def _fill(self, stencil: Stencil, offsets: np.ndarray, cx: np.ndarray, cy: np.ndarray,
+              fallback: np.ndarray) -> None:
+        """Write the pair coefficients of d/dx and d/dy for the rows of ``offsets``; flag fallbacks."""

@@ -75,9 +75,9 @@ class C1KIGradient(GradientScheme):
     name = "c1ki"
     summary = "first-order consistent kernel interpolation, eq. 32 (the paper's scheme, default)"
 
-    def _fill(self, stencil: Stencil, cx: np.ndarray, cy: np.ndarray, fallback: np.ndarray) -> None:
+    def _fill(self, stencil: Stencil, offsets, cx, cy, fallback) -> None:
         nl = stencil.neighbours
         _c1ki_coefficients(
-            nl.offsets, nl.indices, nl.xij, nl.yij, nl.rij, stencil.w, stencil.dwdr, stencil.volume,
+            offsets, nl.indices, nl.xij, nl.yij, nl.rij, stencil.w, stencil.dwdr, stencil.volume,
             stencil.h, MIN_MOMENT_EIGENVALUE, SFDI_MIN_DETERMINANT, cx, cy, fallback,
         )

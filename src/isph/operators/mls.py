@@ -99,9 +99,9 @@ class MLSGradient(GradientScheme):
     name = "mls"
     summary = "moving least squares, linear basis, full derivative, eqs. 21-30"
 
-    def _fill(self, stencil: Stencil, cx: np.ndarray, cy: np.ndarray, fallback: np.ndarray) -> None:
+    def _fill(self, stencil: Stencil, offsets, cx, cy, fallback) -> None:
         nl = stencil.neighbours
         _mls_coefficients(
-            nl.offsets, nl.indices, nl.xij, nl.yij, nl.rij, stencil.w, stencil.dwdr, stencil.volume,
+            offsets, nl.indices, nl.xij, nl.yij, nl.rij, stencil.w, stencil.dwdr, stencil.volume,
             stencil.h, MIN_MOMENT_EIGENVALUE, SFDI_MIN_DETERMINANT, cx, cy, fallback,
         )

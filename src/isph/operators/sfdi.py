@@ -38,9 +38,9 @@ class SFDIGradient(GradientScheme):
     name = "sfdi"
     summary = "simplified finite difference interpolation, eqs. 17-20 (Sriram & Ma 2012)"
 
-    def _fill(self, stencil: Stencil, cx: np.ndarray, cy: np.ndarray, fallback: np.ndarray) -> None:
+    def _fill(self, stencil: Stencil, offsets, cx, cy, fallback) -> None:
         nl = stencil.neighbours
         _sfdi_coefficients(
-            nl.offsets, nl.indices, nl.xij, nl.yij, nl.rij, stencil.w, stencil.dwdr, stencil.volume,
+            offsets, nl.indices, nl.xij, nl.yij, nl.rij, stencil.w, stencil.dwdr, stencil.volume,
             SFDI_MIN_DETERMINANT, cx, cy, fallback,
         )

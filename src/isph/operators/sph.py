@@ -48,9 +48,9 @@ class SPHGradient(GradientScheme):
             raise ValueError(f"unknown SPH gradient form {form!r}; choose 'difference' or 'symmetric'")
         self.form = form
 
-    def _fill(self, stencil: Stencil, cx: np.ndarray, cy: np.ndarray, fallback: np.ndarray) -> None:
+    def _fill(self, stencil: Stencil, offsets, cx, cy, fallback) -> None:
         nl = stencil.neighbours
         _sph_coefficients(
-            nl.offsets, nl.indices, nl.xij, nl.yij, nl.rij, stencil.dwdr, stencil.volume,
+            offsets, nl.indices, nl.xij, nl.yij, nl.rij, stencil.dwdr, stencil.volume,
             self.form == "symmetric", cx, cy,
         )

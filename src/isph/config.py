@@ -1,0 +1,428 @@
+"""The case schema: frozen dataclasses, loaded from TOML (or a dict), checked before any work starts.
+
+Every key has a type, a unit and a range, declared once here; docs/cases.md is the
+reference for users. Unknown keys and impossible values are reported together, one
+line per problem naming its key (``CaseError``). A case file is data: nothing in it is
+executed.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import tomllib
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Sequence
+
+import tomli_w
+
+from .kernels import KERNELS
+from .operators import SCHEMES
+
+
+class CaseError(ValueError):
+    """One or more problems in a case; ``problems`` holds one line each."""
+
+    def __init__(self, problems: Sequence[str]):
+        self.problems = list(problems)
+        super().__init__("\n".join(self.problems))
+
+
+def _f(default, kind: str, unit: str = "", doc: str = "", lo=None, hi=None, lo_open=False, choices=None):
+    """A schema field: type ``kind``, unit, meaning and allowed range."""
+    meta = dict(kind=kind, unit=unit, doc=doc, lo=lo, hi=hi, lo_open=lo_open, choices=choices)
+    if isinstance(default, (list, dict)):
+        return field(default_factory=lambda: default, metadata=meta)
+    return field(default=default, metadata=meta)
+
+
+REQUIRED = object()
+
+# ------------------------------------------------------------------------------------------ sections
+
+
+@dataclass(frozen=True)
+class Physics:
+    rho0: float = _f(1000.0, "float", "kg/m^3", "reference density of the fluid", lo=0.0, lo_open=True)
+    nu: float = _f(1.0e-6, "float", "m^2/s", "kinematic viscosity (laminar, eq. 14)", lo=0.0)
+    gravity: tuple = _f((0.0, -9.81), "vec2", "m/s^2", "gravitational acceleration vector")
+
+
+@dataclass(frozen=True)
+class Resolution:
+    dx: float = _f(REQUIRED, "float", "m", "initial particle spacing", lo=0.0, lo_open=True)
+    h_over_dx: float = _f(1.3, "float", "-", "smoothing length over spacing", lo=0.8, hi=3.0)
+    kernel: str = _f("cubic_spline", "str", "", "smoothing kernel", choices=tuple(KERNELS))
+    dummy_layers: int = _f(0, "int", "-", "dummy layers behind each wall; 0 = enough for the kernel support",
+                           lo=0, hi=10)
+
+
+@dataclass(frozen=True)
+class Time:
+    t_end: float = _f(REQUIRED, "float", "s", "simulated end time", lo=0.0, lo_open=True)
+    dt: float = _f(REQUIRED, "float", "s", "time step (fixed if cfl = 0, else the largest allowed)",
+                   lo=0.0, lo_open=True)
+    cfl: float = _f(0.0, "float", "-", "Courant number C in dt <= C h / max|u|; 0 = fixed dt", lo=0.0, hi=1.0)
+    dt_min: float = _f(1.0e-8, "float", "s", "the run stops if the time step collapses below this",
+                       lo=0.0, lo_open=True)
+
+
+@dataclass(frozen=True)
+class Output:
+    snapshot_interval: float = _f(0.0, "float", "s", "simulated time between VTK snapshots; 0 = first and last only",
+                                  lo=0.0)
+    probe_interval: float = _f(0.0, "float", "s", "simulated time between probe samples; 0 = every step", lo=0.0)
+
+
+@dataclass(frozen=True)
+class PPE:
+    alpha: float = _f(0.01, "float", "-", "blending coefficient of the density-invariance source (eq. 11)",
+                      lo=0.0, hi=1.0)
+    blend: str = _f("convex", "str", "", "convex: (1-alpha) DF + alpha DI; additive: DF + alpha DI",
+                    choices=("convex", "additive"))
+    rtol: float = _f(1.0e-8, "float", "-", "relative residual at which the pressure solve stops",
+                     lo=0.0, hi=1e-2, lo_open=True)
+    max_iterations: int = _f(200, "int", "-", "iteration limit of the Krylov solver", lo=1)
+    solver: str = _f("bicgstab", "str", "", "Krylov method (or 'direct' for SuperLU, small cases only)",
+                     choices=("bicgstab", "gmres", "direct"))
+    preconditioner: str = _f("amg", "str", "", "amg = pyamg smoothed aggregation; none", choices=("amg", "none"))
+    density_invariance: str = _f("interior", "str", "", "where the density-invariance source acts: interior = "
+                                 "not where the free surface truncates the kernel support; everywhere",
+                                 choices=("interior", "everywhere"))
+    laplacian: str = _f("corrected", "str", "", "corrected = eq. (15) made exact for linear fields where the "
+                        "support is truncated; shao_lo = eq. (15) as published", choices=("corrected", "shao_lo"))
+
+
+@dataclass(frozen=True)
+class FreeSurface:
+    detector: str = _f("mpam", "str", "", "mpam = number density plus auxiliary functions (METHOD.md 4.3); "
+                                          "density = number density only", choices=("mpam", "density"))
+    beta1: float = _f(0.85, "float", "-", "number-density ratio below which a particle is on the surface",
+                      lo=0.0, hi=1.0)
+    beta2: float = _f(0.97, "float", "-", "ratio above which it is interior (between: auxiliary functions)",
+                      lo=0.0, hi=1.5)
+    a_f: float = _f(0.15, "float", "-", "centroid-offset threshold |F| of the uncertain band", lo=0.0)
+    d_c: float = _f(1.5, "float", "-", "position-divergence threshold of the uncertain band", lo=0.0)
+    pressure: str = _f("extrapolated", "str", "", "Dirichlet value on surface particles: zero (the paper) or "
+                       "extrapolated to the surface half a spacing outside them", choices=("extrapolated", "zero"))
+
+
+@dataclass(frozen=True)
+class Solver:
+    scheme: str = _f("c1ki", "str", "", "pressure-gradient scheme", choices=tuple(SCHEMES))
+    ppe: PPE = field(default_factory=PPE, metadata=dict(kind="section"))
+    free_surface: FreeSurface = field(default_factory=FreeSurface, metadata=dict(kind="section"))
+
+
+@dataclass(frozen=True)
+class Wall:
+    name: str = _f(REQUIRED, "str", "", "name of the wall")
+    points: tuple = _f(REQUIRED, "points", "m", "polyline vertices [[x, y], ...], at least two")
+    fluid_side: str = _f("left", "str", "", "side of the polyline, walking from its first vertex, where the "
+                                            "fluid is", choices=("left", "right"))
+
+
+@dataclass(frozen=True)
+class Fluid:
+    name: str = _f(REQUIRED, "str", "", "name of the region")
+    shape: str = _f("rectangle", "str", "", "rectangle (min, max) or polygon (points)",
+                    choices=("rectangle", "polygon"))
+    min: tuple = _f(None, "vec2?", "m", "lower-left corner of a rectangle")
+    max: tuple = _f(None, "vec2?", "m", "upper-right corner of a rectangle")
+    points: tuple = _f(None, "points?", "m", "polygon vertices [[x, y], ...]")
+    velocity: tuple = _f((0.0, 0.0), "vec2", "m/s", "initial velocity at the region's lower-left corner")
+    velocity_gradient: tuple = _f(((0.0, 0.0), (0.0, 0.0)), "mat2", "1/s",
+                                  "[[du/dx, du/dy], [dv/dx, dv/dy]]: initial velocity varies linearly")
+    hydrostatic: bool = _f(True, "bool", "", "start from the hydrostatic pressure rho0 |g| (surface - y)")
+    surface_level: float = _f(None, "float?", "m", "free-surface height for the hydrostatic pressure "
+                                                   "(default: top of the region)")
+
+
+PROBE_KINDS = ("pressure", "wave_gauge", "surge_front", "column_height")
+
+
+@dataclass(frozen=True)
+class Probe:
+    name: str = _f(REQUIRED, "str", "", "column name in probes.csv")
+    kind: str = _f(REQUIRED, "str", "", "pressure (Pa), wave_gauge (m), surge_front (m), column_height (m)",
+                   choices=PROBE_KINDS)
+    position: tuple = _f(None, "vec2?", "m", "pressure: sensor centre on a wall")
+    size: float = _f(None, "float?", "m", "pressure: sensor extent along the wall (default 2 dx)",
+                     lo=0.0, lo_open=True)
+    x: float = _f(None, "float?", "m", "wave_gauge / column_height: gauge abscissa; surge_front: origin "
+                                       "(default: the fluid's initial edge)")
+    window: float = _f(None, "float?", "m", "wave_gauge / column_height: half-width of the gauge window "
+                                            "(default dx)", lo=0.0, lo_open=True)
+    datum: float = _f(0.0, "float", "m", "wave_gauge / column_height: level subtracted from the surface height")
+    direction: float = _f(1.0, "float", "-", "surge_front: +1 runs toward +x, -1 toward -x",
+                          choices=(1.0, -1.0))
+
+
+@dataclass(frozen=True)
+class Case:
+    name: str = _f(REQUIRED, "str", "", "case name")
+    description: str = _f("", "str", "", "one line shown by `isph cases`")
+    physics: Physics = field(default_factory=Physics, metadata=dict(kind="section"))
+    resolution: Resolution = field(default=None, metadata=dict(kind="section"))  # type: ignore[assignment]
+    time: Time = field(default=None, metadata=dict(kind="section"))  # type: ignore[assignment]
+    output: Output = field(default_factory=Output, metadata=dict(kind="section"))
+    solver: Solver = field(default_factory=Solver, metadata=dict(kind="section"))
+    walls: tuple = field(default=(), metadata=dict(kind="list", item=Wall))
+    fluid: tuple = field(default=(), metadata=dict(kind="list", item=Fluid))
+    probes: tuple = field(default=(), metadata=dict(kind="list", item=Probe))
+
+    @property
+    def h(self) -> float:
+        return self.resolution.h_over_dx * self.resolution.dx
+
+
+# ------------------------------------------------------------------------------------------ parsing
+
+
+def _is_number(v) -> bool:
+    return isinstance(v, (int, float)) and not isinstance(v, bool)
+
+
+def _convert(value, kind: str, key: str, errors: list[str]):
+    """Check and convert one value; append a message to ``errors`` on failure."""
+    base = kind.rstrip("?")
+    if kind.endswith("?") and value is None:
+        return None
+    if base == "float":
+        if not _is_number(value) or not math.isfinite(value):
+            errors.append(f"{key}: expected a finite number, got {value!r}")
+            return None
+        return float(value)
+    if base == "int":
+        if not isinstance(value, int) or isinstance(value, bool):
+            errors.append(f"{key}: expected an integer, got {value!r}")
+            return None
+        return value
+    if base == "bool":
+        if not isinstance(value, bool):
+            errors.append(f"{key}: expected true or false, got {value!r}")
+            return None
+        return value
+    if base == "str":
+        if not isinstance(value, str):
+            errors.append(f"{key}: expected a string, got {value!r}")
+            return None
+        return value
+    if base == "vec2":
+        if not (isinstance(value, (list, tuple)) and len(value) == 2 and all(_is_number(v) and math.isfinite(v)
+                                                                             for v in value)):
+            errors.append(f"{key}: expected two numbers [x, y], got {value!r}")
+            return None
+        return (float(value[0]), float(value[1]))
+    if base == "mat2":
+        rows = [_convert(r, "vec2", key, errors) for r in value] if isinstance(value, (list, tuple)) \
+            and len(value) == 2 else None
+        if rows is None:
+            errors.append(f"{key}: expected [[a, b], [c, d]], got {value!r}")
+            return None
+        return tuple(rows) if all(r is not None for r in rows) else None
+    if base == "points":
+        if not (isinstance(value, (list, tuple)) and len(value) >= 2):
+            errors.append(f"{key}: expected a list of at least two [x, y] points, got {value!r}")
+            return None
+        pts = []
+        for i, v in enumerate(value):
+            pts.append(_convert(v, "vec2", f"{key}[{i}]", errors))
+        return tuple(pts) if all(p is not None for p in pts) else None
+    raise AssertionError(kind)
+
+
+def _check_range(value, meta, key: str, errors: list[str]) -> None:
+    if value is None:
+        return
+    choices = meta.get("choices")
+    if choices is not None and value not in choices:
+        errors.append(f"{key}: {value!r} is not one of {', '.join(map(str, choices))}")
+        return
+    lo, hi = meta.get("lo"), meta.get("hi")
+    if lo is not None and (value < lo or (meta.get("lo_open") and value == lo)):
+        errors.append(f"{key}: must be {'>' if meta.get('lo_open') else '>='} {lo}, got {value}")
+    if hi is not None and value > hi:
+        errors.append(f"{key}: must be <= {hi}, got {value}")
+
+
+def _build(cls, data: Any, prefix: str, errors: list[str]):
+    """Construct dataclass ``cls`` from a TOML table, collecting every problem."""
+    if not isinstance(data, dict):
+        errors.append(f"{prefix or 'case'}: expected a table, got {data!r}")
+        return None
+    names = {f.name: f for f in dataclasses.fields(cls)}
+    for key in data:
+        if key not in names:
+            errors.append(f"{prefix}{key}: unknown key; expected one of {', '.join(names)}")
+    kwargs = {}
+    for name, f in names.items():
+        key = prefix + name
+        kind = f.metadata.get("kind")
+        if kind == "section":
+            sub = f.type if isinstance(f.type, type) else _SECTION_TYPES[name]
+            kwargs[name] = _build(sub, data.get(name, {}), key + ".", errors)
+        elif kind == "list":
+            items = data.get(name, [])
+            if not isinstance(items, list):
+                errors.append(f"{key}: expected a list of tables ([[{name}]]), got {items!r}")
+                continue
+            kwargs[name] = tuple(
+                _build(f.metadata["item"], item, f"{key}[{i}].", errors) for i, item in enumerate(items)
+            )
+        else:
+            if name in data:
+                value = _convert(data[name], kind, key, errors)
+                _check_range(value, f.metadata, key, errors)
+            elif f.default is REQUIRED:
+                errors.append(f"{key}: required key is missing")
+                value = None
+            else:
+                value = f.default if f.default is not dataclasses.MISSING else f.default_factory()
+            kwargs[name] = value
+    try:
+        return cls(**kwargs)
+    except TypeError:  # pragma: no cover - only reached with errors already recorded
+        return None
+
+
+_SECTION_TYPES = {"physics": Physics, "resolution": Resolution, "time": Time, "output": Output,
+                  "solver": Solver, "ppe": PPE, "free_surface": FreeSurface}
+
+
+def _validate(case: Case, errors: list[str]) -> None:
+    """Cross-key checks that need more than one value."""
+    res = case.resolution
+    if case.time and case.time.dt is not None and case.time.t_end is not None and case.time.dt > case.time.t_end:
+        errors.append(f"time.dt: {case.time.dt} s is longer than time.t_end = {case.time.t_end} s")
+    fs = case.solver.free_surface
+    if fs and fs.beta1 is not None and fs.beta2 is not None and fs.beta1 > fs.beta2:
+        errors.append(f"solver.free_surface.beta1: {fs.beta1} must not exceed beta2 = {fs.beta2}")
+    if not case.fluid:
+        errors.append("fluid: a case needs at least one [[fluid]] region")
+    for label, items in (("walls", case.walls), ("fluid", case.fluid), ("probes", case.probes)):
+        names = [it.name for it in items if it is not None]
+        for dup in sorted({n for n in names if names.count(n) > 1}):
+            errors.append(f"{label}: the name {dup!r} is used more than once")
+    for i, fl in enumerate(case.fluid):
+        if fl is None:
+            continue
+        key = f"fluid[{i}]"
+        if fl.shape == "rectangle":
+            if fl.min is None or fl.max is None:
+                errors.append(f"{key}: a rectangle needs both min and max")
+            elif not (fl.min[0] < fl.max[0] and fl.min[1] < fl.max[1]):
+                errors.append(f"{key}.max: {fl.max} must lie above and to the right of min {fl.min}")
+            elif res and res.dx and (fl.max[0] - fl.min[0] < res.dx or fl.max[1] - fl.min[1] < res.dx):
+                errors.append(f"{key}: the region is thinner than one particle spacing dx = {res.dx} m")
+        elif fl.points is None or len(fl.points) < 3:
+            errors.append(f"{key}.points: a polygon needs at least three points")
+    for i, pr in enumerate(case.probes):
+        if pr is None:
+            continue
+        key = f"probes[{i}]"
+        if pr.kind == "pressure" and pr.position is None:
+            errors.append(f"{key}.position: a pressure probe needs a position [x, y] on a wall")
+        if pr.kind in ("wave_gauge", "column_height") and pr.x is None:
+            errors.append(f"{key}.x: a {pr.kind} probe needs the abscissa x of the gauge")
+
+
+def case_from_dict(data: dict, source: str = "case") -> Case:
+    """Build and check a :class:`Case`; raise :class:`CaseError` listing every problem."""
+    errors: list[str] = []
+    case = _build(Case, data, "", errors)
+    if case is not None and not errors:
+        _validate(case, errors)
+    if errors:
+        raise CaseError([f"{source}: {e}" for e in errors])
+    return case
+
+
+def load_case_file(path: Path, overrides: Sequence[str] = ()) -> Case:
+    """Read a TOML case file, apply ``key=value`` overrides, and check it."""
+    path = Path(path)
+    try:
+        data = tomllib.loads(path.read_text())
+    except FileNotFoundError:
+        raise CaseError([f"{path}: no such case file"]) from None
+    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
+        raise CaseError([f"{path}: not valid TOML ({exc})"]) from None
+    apply_overrides(data, overrides)
+    return case_from_dict(data, str(path))
+
+
+def _parse_value(text: str):
+    try:
+        return tomllib.loads(f"v = {text}")["v"]
+    except tomllib.TOMLDecodeError:
+        return text  # a bare word, e.g. solver.scheme=mls
+
+
+def apply_overrides(data: dict, overrides: Sequence[str]) -> None:
+    """Apply ``dotted.key=value`` overrides in place. List items are addressed by name,
+    e.g. ``probes.P1.size=0.05`` or ``walls.tank.points=[[0,1],[0,0]]``."""
+    errors = []
+    for item in overrides:
+        key, sep, text = item.partition("=")
+        if not sep or not key:
+            errors.append(f"--set {item!r}: expected key=value")
+            continue
+        parts = key.strip().split(".")
+        node: Any = data
+        ok = True
+        for depth, part in enumerate(parts[:-1]):
+            if isinstance(node, list):
+                match = [it for it in node if isinstance(it, dict) and it.get("name") == part]
+                if not match:
+                    errors.append(f"--set {key}: no item named {part!r} in {'.'.join(parts[:depth])}")
+                    ok = False
+                    break
+                node = match[0]
+            else:
+                if not isinstance(node, dict):
+                    errors.append(f"--set {key}: {'.'.join(parts[:depth])} is not a table")
+                    ok = False
+                    break
+                node = node.setdefault(part, {})
+        if ok:
+            if not isinstance(node, dict):
+                errors.append(f"--set {key}: {'.'.join(parts[:-1])} is not a table")
+                continue
+            node[parts[-1]] = _parse_value(text.strip())
+    if errors:
+        raise CaseError(errors)
+
+
+def case_to_dict(case) -> dict:
+    """The case as plain TOML-ready data, defaults filled in (None values omitted)."""
+    if dataclasses.is_dataclass(case):
+        out = {}
+        for f in dataclasses.fields(case):
+            v = case_to_dict(getattr(case, f.name))
+            if v is not None:
+                out[f.name] = v
+        return out
+    if isinstance(case, tuple):
+        return [case_to_dict(v) for v in case]
+    return case
+
+
+def dump_case(case: Case) -> str:
+    """The fully resolved case as TOML text; loading it gives the same case."""
+    return tomli_w.dumps(case_to_dict(case))
+
+
+def schema_rows(cls=Case, prefix: str = ""):
+    """(key, kind, unit, default, meaning) for every key, for the documentation."""
+    for f in dataclasses.fields(cls):
+        kind = f.metadata.get("kind")
+        key = prefix + f.name
+        if kind == "section":
+            yield from schema_rows(_SECTION_TYPES.get(f.name, f.type), key + ".")
+        elif kind == "list":
+            yield from schema_rows(f.metadata["item"], f"[[{key}]] ")
+        else:
+            default = f.default if f.default is not dataclasses.MISSING else f.default_factory()
+            default = "required" if default is REQUIRED else default
+            yield key, kind, f.metadata.get("unit", ""), default, f.metadata.get("doc", "")

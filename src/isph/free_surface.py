@@ -1,0 +1,128 @@
+"""Free-surface detection (METHOD.md 4), behind one interface.
+
+A detector marks the fluid particles that get the Dirichlet condition p = 0 in the PPE.
+It sees the stencil at the intermediate positions r*, with wall and dummy particles as
+neighbours so that particles next to walls are not flagged.
+
+* ``mpam`` (default): the number-density ratio lambda = n_i / n0 screens, and in the
+  uncertain band beta1 <= lambda <= beta2 the auxiliary functions decide: the
+  kernel-weighted centroid offsets F_x, F_y (in units of dx) and the position
+  divergence D (Ma & Zhou 2009; Zheng et al. 2012; calibrated in METHOD.md 4.4).
+* ``density``: lambda < beta2 alone (the classic ISPH rule), for comparison.
+
+Particles with fewer than three neighbours are always surface (splash).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numba
+import numpy as np
+
+from .geometry import fill_rectangle
+from .kernels import Kernel
+from .operators.stencil import Stencil
+from .operators.sums import surface_indicators
+
+
+def reference_number_density(kernel: Kernel, dx: float, h: float) -> float:
+    """n0 = sum_j W(|r_j|) over a full square lattice of spacing dx around a lattice node."""
+    m = int(np.ceil(kernel.support * h / dx)) + 1
+    side = (2 * m + 1) * dx
+    pts = fill_rectangle((-side / 2, -side / 2), (side / 2, side / 2), dx)
+    r = np.hypot(pts[:, 0], pts[:, 1])
+    w, _ = kernel.evaluate(r, h)
+    return float(w.sum())
+
+
+@dataclass(frozen=True)
+class SurfaceReport:
+    """Flags and the indicators behind them, for the first n_fluid particles."""
+
+    flags: np.ndarray
+    ratio: np.ndarray  # lambda = n / n0
+
+
+class MPAMDetector:
+    """Number density ratio plus three auxiliary functions (METHOD.md 4.3)."""
+
+    def __init__(self, beta1=0.85, beta2=0.97, a_f=0.15, d_c=1.5):
+        self.beta1, self.beta2, self.a_f, self.d_c = beta1, beta2, a_f, d_c
+
+    def detect(self, stencil: Stencil, n_fluid: int, n0: float, dx: float) -> SurfaceReport:
+        n_sum, fx, fy, div_r, count = surface_indicators(stencil, dx, n_fluid)
+        ratio = n_sum / n0
+        uncertain = (ratio >= self.beta1) & (ratio <= self.beta2)
+        asymmetric = (np.maximum(np.abs(fx), np.abs(fy)) > self.a_f) | (div_r < self.d_c)
+        flags = (ratio < self.beta1) | (uncertain & asymmetric) | (count < 3)
+        return SurfaceReport(flags, ratio)
+
+
+class DensityDetector:
+    """lambda < beta2 only."""
+
+    def __init__(self, beta2=0.97, **_):
+        self.beta2 = beta2
+
+    def detect(self, stencil: Stencil, n_fluid: int, n0: float, dx: float) -> SurfaceReport:
+        n_sum, _, _, _, count = surface_indicators(stencil, dx, n_fluid)
+        ratio = n_sum / n0
+        return SurfaceReport((ratio < self.beta2) | (count < 3), ratio)
+
+
+DETECTORS = {"mpam": MPAMDetector, "density": DensityDetector}
+
+
+def make_detector(name: str, beta1: float, beta2: float, a_f: float, d_c: float):
+    """Instantiate the detector registered as ``name``."""
+    return DETECTORS[name](beta1=beta1, beta2=beta2, a_f=a_f, d_c=d_c)
+
+
+def surface_pressure(stencil: Stencil, flags: np.ndarray, grad_p: np.ndarray, dx: float, mode: str) -> np.ndarray:
+    """Dirichlet values for the surface particles ``flags`` (zero elsewhere).
+
+    ``zero``: p = 0 at the particle centres (the paper's condition). ``extrapolated``: the
+    free surface is taken half a spacing outside the centre of a surface particle, along
+    the outward normal n = -F/|F| (F the kernel-weighted centroid offset over the
+    pressure ``stencil``, whose dry walls count as air), so
+    p = max(0, -(dx/2) n . grad p) with grad p from the previous step. For still water this
+    is rho0 g dx/2, the pressure at the centre of a top-row cell; in free fall it is 0.
+    """
+    n_f = flags.shape[0]
+    out = np.zeros(n_f)
+    if mode == "zero" or not flags.any():
+        return out
+    _, fx, fy, _, _ = surface_indicators(stencil, dx, n_f)
+    f = np.hypot(fx, fy)
+    ok = flags & (f > 1e-6)
+    nx = -fx[ok] / f[ok]
+    ny = -fy[ok] / f[ok]
+    out[ok] = np.maximum(0.0, -0.5 * dx * (nx * grad_p[ok, 0] + ny * grad_p[ok, 1]))
+    return out
+
+
+@numba.njit(cache=True, parallel=True)
+def _near_flagged(offsets, indices, flags, n_rows, out):
+    for i in numba.prange(n_rows):
+        hit = flags[i]
+        if not hit:
+            for k in range(offsets[i], offsets[i + 1]):
+                j = indices[k]
+                if j < n_rows and flags[j]:
+                    hit = True
+                    break
+        out[i] = hit
+
+
+def near_surface(stencil: Stencil, flags: np.ndarray) -> np.ndarray:
+    """Fluid particles that are on the surface or have a surface particle within their support.
+
+    Their kernel support is truncated by the free surface, so their SPH density rho* is low
+    by up to a few percent without any compression (METHOD.md 4.4: lambda = 0.99 one row down).
+    """
+    n = flags.shape[0]
+    out = np.empty(n, dtype=np.bool_)
+    nl = stencil.neighbours
+    _near_flagged(nl.offsets, nl.indices, flags, n, out)
+    return out

@@ -1,0 +1,142 @@
+"""Turn a checked :class:`~isph.config.Case` into the initial particle set.
+
+Also performs the geometric checks that need generated particles: fluid outside the
+walls or overlapping them, probes outside the domain or off every wall. Problems are
+raised together as a :class:`~isph.config.CaseError`, before any time step.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from scipy.spatial import cKDTree
+
+from .config import Case, CaseError
+from .geometry import (
+    assign_owners, fill_polygon, fill_rectangle, remove_close, segment_normals, signed_distance_to_walls,
+    wall_particles,
+)
+from .particles import ParticleSet
+
+
+def dummy_layer_count(case: Case) -> int:
+    """Layers behind the wall particles so that the kernel support of the first fluid row is full."""
+    if case.resolution.dummy_layers:
+        return case.resolution.dummy_layers
+    return max(1, math.ceil(2.0 * case.resolution.h_over_dx - 0.5))
+
+
+def _fluid_particles(case: Case, errors: list[str]):
+    dx = case.resolution.dx
+    rho_g = case.physics.rho0 * math.hypot(*case.physics.gravity)
+    xs, us, ps = [], [], []
+    for i, fl in enumerate(case.fluid):
+        if fl.shape == "rectangle":
+            x = fill_rectangle(fl.min, fl.max, dx)
+            corner = np.array(fl.min)
+            top = fl.max[1]
+        else:
+            pts = np.array(fl.points)
+            x = fill_polygon(pts, dx)
+            corner = pts.min(axis=0)
+            top = pts[:, 1].max()
+        if len(x) == 0:
+            errors.append(f"fluid[{i}] ({fl.name}): no particle fits in the region at dx = {dx} m")
+            continue
+        grad = np.array(fl.velocity_gradient)
+        u = np.array(fl.velocity)[None, :] + (x - corner) @ grad.T
+        level = top if fl.surface_level is None else fl.surface_level
+        p = rho_g * np.maximum(level - x[:, 1], 0.0) if fl.hydrostatic else np.zeros(len(x))
+        xs.append(x)
+        us.append(u)
+        ps.append(p)
+    if not xs:
+        return np.empty((0, 2)), np.empty((0, 2)), np.empty(0)
+    return np.concatenate(xs), np.concatenate(us), np.concatenate(ps)
+
+
+def build_particles(case: Case) -> ParticleSet:
+    """Fluid regions on the lattice, walls with normals and dummy layers; checked for overlaps."""
+    errors: list[str] = []
+    dx = case.resolution.dx
+    fluid_x, fluid_u, fluid_p = _fluid_particles(case, errors)
+    if len(fluid_x):
+        close = cKDTree(fluid_x).query_pairs(0.5 * dx)
+        if close:
+            errors.append(f"fluid: regions overlap ({len(close)} particle pairs closer than dx/2)")
+    layers = dummy_layer_count(case)
+    wall_x, wall_n, wall_id, dummy_x = [], [], [], []
+    polylines = []
+    for i, wall in enumerate(case.walls):
+        pts = np.array(wall.points)
+        try:
+            wx, wn, dxs, _ = wall_particles(pts, wall.fluid_side, dx, layers)
+        except ValueError as exc:
+            errors.append(f"walls[{i}] ({wall.name}).points: {exc}")
+            continue
+        polylines.append((pts, segment_normals(pts, wall.fluid_side)))
+        wall_x.append(wx)
+        wall_n.append(wn)
+        wall_id.append(np.full(len(wx), i))
+        dummy_x.append(dxs)
+    if errors:
+        raise CaseError(errors)
+    if wall_x:
+        wall_x, wall_n, wall_id = np.concatenate(wall_x), np.concatenate(wall_n), np.concatenate(wall_id)
+        keep = remove_close(np.empty((0, 2)), wall_x, 0.5 * dx)
+        wall_x, wall_n, wall_id = wall_x[keep], wall_n[keep], wall_id[keep]
+        dummy_x = np.concatenate(dummy_x)
+        dummy_x = dummy_x[remove_close(wall_x, dummy_x, 0.5 * dx)]
+    else:
+        wall_x, wall_n, wall_id, dummy_x = (np.empty((0, 2)), np.empty((0, 2)), np.empty(0, int), np.empty((0, 2)))
+    if len(fluid_x) and polylines:
+        side = signed_distance_to_walls(fluid_x, polylines)
+        outside = int(np.count_nonzero(side <= 0.0))
+        if outside:
+            errors.append(f"fluid: {outside} fluid particles lie outside the walls (on the non-fluid side)")
+        boundary = np.concatenate([wall_x, dummy_x])
+        d, _ = cKDTree(boundary).query(fluid_x, k=1)
+        overlap = int(np.count_nonzero(d < 0.5 * dx - 1e-9 * dx))
+        if overlap:
+            errors.append(f"fluid: {overlap} fluid particles overlap the walls (closer than dx/2 to a wall particle)")
+    _check_probes(case, fluid_x, wall_x, errors)
+    if errors:
+        raise CaseError(errors)
+    owner = assign_owners(dummy_x, wall_x)
+    mass = case.physics.rho0 * dx * dx
+    ps = ParticleSet.assemble(fluid_x, fluid_u, fluid_p, wall_x, wall_n, wall_id, dummy_x, owner,
+                              mass, case.physics.rho0)
+    # the hydrostatic start has grad p = rho0 g (used by the surface-pressure extrapolation)
+    hydro = np.concatenate([np.full(n, fl.hydrostatic) for fl, n in zip(case.fluid, _region_sizes(case))])
+    ps.grad_p[:ps.n_fluid][hydro] = case.physics.rho0 * np.asarray(case.physics.gravity)
+    return ps
+
+
+def _region_sizes(case: Case) -> list[int]:
+    dx = case.resolution.dx
+    return [len(fill_rectangle(fl.min, fl.max, dx)) if fl.shape == "rectangle" else len(fill_polygon(
+        np.array(fl.points), dx)) for fl in case.fluid]
+
+
+def domain_bounds(fluid_x: np.ndarray, wall_x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    pts = np.concatenate([fluid_x, wall_x]) if len(wall_x) else fluid_x
+    return pts.min(axis=0), pts.max(axis=0)
+
+
+def _check_probes(case: Case, fluid_x, wall_x, errors: list[str]) -> None:
+    if len(fluid_x) == 0:
+        return
+    lo, hi = domain_bounds(fluid_x, wall_x)
+    dx = case.resolution.dx
+    for i, pr in enumerate(case.probes):
+        key = f"probes[{i}] ({pr.name})"
+        if pr.kind == "pressure":
+            x, y = pr.position
+            if not (lo[0] - dx <= x <= hi[0] + dx and lo[1] - dx <= y <= hi[1] + dx):
+                errors.append(f"{key}.position: {pr.position} is outside the domain {tuple(lo)}-{tuple(hi)}")
+            elif len(wall_x) == 0 or cKDTree(wall_x).query(pr.position)[0] > 0.5 * (pr.size or 2 * dx) + dx:
+                errors.append(f"{key}.position: {pr.position} is not on a wall (no wall particle within the sensor)")
+        elif pr.kind in ("wave_gauge", "column_height") or (pr.kind == "surge_front" and pr.x is not None):
+            if not (lo[0] - dx <= pr.x <= hi[0] + dx):
+                errors.append(f"{key}.x: {pr.x} m is outside the domain [{lo[0]:.4g}, {hi[0]:.4g}] m")

@@ -1,0 +1,237 @@
+"""The pressure Poisson equation: assembly straight into CSR, and its preconditioned solve.
+
+Unknowns are the pressures of the fluid and wall particles (stored first); dummy
+pressures are eliminated through p_d = p_w(d) + c_d (METHOD.md 5.5). Rows:
+
+* interior fluid (eqs. 11, 15):  L_i(p) = RHS_i with
+  RHS_i = (1 - alpha) rho0 div u*_i / dt + alpha rho0 (1 - rho*_i / rho_ref) / dt^2 and
+  L_i(p) = sum_j a_ij (p_i - p_j) [+ b_i . G_i(p)],  a_ij = 2 V_j F_ij,  b_i = sum_j a_ij r_ji.
+  The bracketed term (``laplacian="corrected"``, default) removes the first-order error of
+  eq. (15) where the support is truncated (next to the free surface): G_i is the SFDI
+  gradient of row i, so L_i is exact for linear fields and a hydrostatic column has no
+  spurious surface-layer pressure. It keeps the sparsity of eq. (15). ``"shao_lo"`` is
+  eq. (15) as published;
+* free-surface fluid and dry wall particles (METHOD.md 4.3, 5.4 rule 2): p_i = the
+  imposed value (0, or the surface extrapolation of free_surface.py);
+* wall particles (eq. 16 by SFDI, METHOD.md 5.4a):
+  sum_{j in fluid, wall} c_ij (p_j - p_i) = rho0 n_i . (g - a_w), scaled by -1/h so that
+  its diagonal is positive and of the size of the Laplacian rows.
+
+The matrix is non-symmetric (the wall rows), so the solve is BiCGStab (or GMRES)
+preconditioned by pyamg smoothed aggregation, warm-started from the previous pressure.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+import numba
+import numpy as np
+import scipy.sparse as sp
+import scipy.sparse.linalg as spla
+
+from .operators.stencil import SFDI_MIN_DETERMINANT, Stencil, sfdi_row
+from .operators.sums import ETA2_OVER_H2
+from .particles import Kind
+
+_FLUID = np.int8(Kind.FLUID)
+_WALL = np.int8(Kind.WALL)
+_DUMMY = np.int8(Kind.DUMMY)
+
+
+class PressureSolveError(RuntimeError):
+    """The pressure solve did not reach its tolerance."""
+
+
+@dataclass(frozen=True)
+class SolveReport:
+    """What one pressure solve did."""
+
+    iterations: int
+    residual: float  # final relative residual ||b - A p|| / ||b||
+    n_unknowns: int
+    n_dirichlet: int
+    n_wall_degenerate: int
+    setup_seconds: float
+    solve_seconds: float
+
+
+@numba.njit(cache=True, parallel=True)
+def _assemble(offsets, indices, xij, yij, rij, w, dwdr, kind, owner, dirichlet, p_dirichlet, volume, eta2,
+              source, normal, wall_rhs, dummy_offset, inv_h, dmin, n_unk, diag_dirichlet, corrected,
+              gx_tmp, gy_tmp, data, cols, rhs, degenerate):
+    for i in numba.prange(n_unk):
+        lo = offsets[i]
+        hi = offsets[i + 1]
+        if dirichlet[i]:
+            for k in range(lo, hi):
+                cols[k] = i
+                data[k] = 0.0
+            data[lo] = diag_dirichlet
+            rhs[i] = diag_dirichlet * p_dirichlet[i]
+            continue
+        if kind[i] == 0:  # interior fluid row, eq. (15), optionally first-order corrected
+            use_corr = corrected and sfdi_row(i, lo, hi, indices, xij, yij, rij, w, dmin, gx_tmp, gy_tmp)
+            bx = 0.0
+            by = 0.0
+            if use_corr:
+                for k in range(lo, hi):
+                    r = rij[k]
+                    if r > 0.0:
+                        a = 2.0 * volume[indices[k]] * r * dwdr[k] / (r * r + eta2)
+                        bx -= a * xij[k]  # b_i = sum_j a_ij r_ji
+                        by -= a * yij[k]
+            diag_slot = -1
+            diag = 0.0
+            bi = -source[i]
+            for k in range(lo, hi):
+                j = indices[k]
+                r = rij[k]
+                e = 0.0  # coefficient of p_j in the row (times -1)
+                if r > 0.0:
+                    coef = -2.0 * volume[j] * r * dwdr[k] / (r * r + eta2)
+                    diag += coef
+                    e = -coef
+                if use_corr:
+                    e -= bx * gx_tmp[k] + by * gy_tmp[k]
+                if j == i and r == 0.0:
+                    diag_slot = k
+                    diag += e
+                    cols[k] = i
+                    data[k] = 0.0
+                    continue
+                target = j
+                if kind[j] == 2:
+                    target = owner[j]
+                    bi -= e * dummy_offset[j]
+                cols[k] = target
+                data[k] = e
+            data[diag_slot] += diag
+            rhs[i] = bi
+        else:  # wall row, eq. (16) by SFDI over fluid and wall neighbours
+            sxx = 0.0
+            syy = 0.0
+            sxy = 0.0
+            m = 0
+            for k in range(lo, hi):
+                j = indices[k]
+                r = rij[k]
+                if r == 0.0 or kind[j] == 2:
+                    continue
+                m += 1
+                ex = xij[k] / r
+                ey = yij[k] / r
+                sxx += w[k] * ex * ex
+                syy += w[k] * ey * ey
+                sxy += w[k] * ex * ey
+            den = sxx * syy - sxy * sxy
+            nx = normal[i, 0]
+            ny = normal[i, 1]
+            if m < 3 or sxx * syy <= 0.0 or den < dmin * sxx * syy:
+                degenerate[i] = True
+                for k in range(lo, hi):
+                    cols[k] = i
+                    data[k] = 0.0
+                data[lo] = diag_dirichlet
+                rhs[i] = 0.0
+                continue
+            inv = 1.0 / den
+            diag_slot = -1
+            csum = 0.0
+            for k in range(lo, hi):
+                j = indices[k]
+                r = rij[k]
+                cols[k] = i
+                data[k] = 0.0
+                if j == i and r == 0.0:
+                    diag_slot = k
+                    continue
+                if r == 0.0 or kind[j] == 2:
+                    continue
+                s = w[k] / (r * r) * inv
+                xj = -xij[k]
+                yj = -yij[k]
+                c = s * (nx * (syy * xj - sxy * yj) + ny * (sxx * yj - sxy * xj))
+                csum += c
+                cols[k] = j
+                data[k] = -inv_h * c
+            data[diag_slot] += inv_h * csum
+            rhs[i] = -inv_h * wall_rhs[i]
+
+
+class PressureSolver:
+    """Assembles and solves the PPE of one step, keeping the previous pressure for warm starts."""
+
+    def __init__(self, rtol: float = 1e-8, max_iterations: int = 200, method: str = "bicgstab",
+                 preconditioner: str = "amg", laplacian: str = "corrected"):
+        self.laplacian = laplacian
+        self.rtol = rtol
+        self.max_iterations = max_iterations
+        self.method = method
+        self.preconditioner = preconditioner
+
+    def assemble(self, stencil: Stencil, kind, owner, dirichlet, p_dirichlet, source, normal, wall_rhs,
+                 dummy_offset, n_unknowns: int):
+        """Return (A, b, degenerate_walls).
+
+        ``dirichlet`` and ``p_dirichlet`` (the imposed values), ``source`` and ``wall_rhs`` have
+        n_unknowns entries; ``dummy_offset`` (N,) holds c_d = p_d - p_w(d) for dummies.
+        """
+        nl = stencil.neighbours
+        nnz = int(nl.offsets[n_unknowns])
+        data = np.empty(nnz)
+        cols = np.empty(nnz, dtype=np.int32)
+        rhs = np.empty(n_unknowns)
+        degenerate = np.zeros(n_unknowns, dtype=np.bool_)
+        corrected = self.laplacian == "corrected"
+        gx_tmp = np.empty(nnz if corrected else 0)
+        gy_tmp = np.empty(nnz if corrected else 0)
+        h = stencil.h
+        _assemble(nl.offsets, nl.indices, nl.xij, nl.yij, nl.rij, stencil.w, stencil.dwdr, kind, owner,
+                  dirichlet, p_dirichlet, stencil.volume, ETA2_OVER_H2 * h * h, source, normal, wall_rhs,
+                  dummy_offset, 1.0 / h, SFDI_MIN_DETERMINANT, n_unknowns, 1.0 / (h * h), corrected,
+                  gx_tmp, gy_tmp, data, cols, rhs, degenerate)
+        A = sp.csr_matrix((data, cols, nl.offsets[:n_unknowns + 1]), shape=(n_unknowns, n_unknowns))
+        A.sum_duplicates()
+        return A, rhs, degenerate
+
+    def solve(self, A: sp.csr_matrix, b: np.ndarray, x0: np.ndarray, n_dirichlet: int,
+              n_degenerate: int) -> tuple[np.ndarray, SolveReport]:
+        """Solve A p = b to the relative tolerance; raise PressureSolveError if it is not reached."""
+        bnorm = float(np.linalg.norm(b))
+        n = A.shape[0]
+        if bnorm == 0.0:
+            return np.zeros(n), SolveReport(0, 0.0, n, n_dirichlet, n_degenerate, 0.0, 0.0)
+        t0 = time.perf_counter()
+        if self.method == "direct":
+            x = spla.spsolve(A.tocsc(), b)
+            t1 = time.perf_counter()
+            res = float(np.linalg.norm(b - A @ x)) / bnorm
+            return x, SolveReport(1, res, n, n_dirichlet, n_degenerate, t1 - t0, 0.0)
+        M = None
+        if self.preconditioner == "amg":
+            import pyamg
+
+            ml = pyamg.smoothed_aggregation_solver(A, symmetry="nonsymmetric", max_coarse=500)
+            M = ml.aspreconditioner(cycle="V")
+        t1 = time.perf_counter()
+        iterations = [0]
+
+        def count(_):
+            iterations[0] += 1
+
+        krylov = spla.bicgstab if self.method == "bicgstab" else spla.gmres
+        kwargs = dict(x0=x0, rtol=self.rtol, atol=0.0, maxiter=self.max_iterations, M=M, callback=count)
+        if self.method == "gmres":
+            kwargs["callback_type"] = "pr_norm"
+        x, info = krylov(A, b, **kwargs)
+        t2 = time.perf_counter()
+        res = float(np.linalg.norm(b - A @ x)) / bnorm
+        report = SolveReport(iterations[0], res, n, n_dirichlet, n_degenerate, t1 - t0, t2 - t1)
+        if info != 0 or not np.isfinite(res) or res > 10.0 * self.rtol:
+            raise PressureSolveError(
+                f"pressure solve did not converge: relative residual {res:.2e} after {iterations[0]} "
+                f"iterations (tolerance {self.rtol:.1e}, limit {self.max_iterations})"
+            )
+        return x, report

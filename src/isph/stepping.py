@@ -1,0 +1,164 @@
+"""One projection step of ISPH (METHOD.md 8.1; paper eqs. 3-11).
+
+    1. neighbours at r_n; viscous term (14); u* = u_n + (g + nu lap u_n) dt; r* = r_n + u* dt   (3)-(5)
+    2. neighbours at r*; rho*; div u* (13) with boundary velocities u_b + g dt
+    3. free-surface flags (p = 0 there)
+    4. PPE (11) with the Laplacian (15), wall rows (16); solve for p_{n+1}
+    5. grad p_{n+1} with the selected scheme - the only place the scheme enters
+    6. u_{n+1} = u* - dt/rho0 grad p_{n+1};  r_{n+1} = r_n + (u_n + u_{n+1}) dt / 2        (6)-(8)
+"""
+
+from __future__ import annotations
+
+import time
+from collections import defaultdict
+from contextlib import contextmanager
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .free_surface import make_detector, near_surface, reference_number_density, surface_pressure
+from .kernels import Kernel, get_kernel
+from .operators import GradientScheme, Stencil, get_scheme
+from .operators.sums import divergence, kernel_sum, viscous_acceleration
+from .particles import ParticleSet
+from .pressure import PressureSolver, SolveReport
+from .walls import (
+    dry_walls, dummy_pressure_offset, fill_dummy_pressure, pressure_stencil, wall_fluid_reference, wall_neumann_rhs,
+)
+
+
+class StageTimer:
+    """Accumulates wall time per named stage."""
+
+    def __init__(self):
+        self.seconds: dict[str, float] = defaultdict(float)
+
+    @contextmanager
+    def __call__(self, stage: str):
+        t0 = time.perf_counter()
+        try:
+            yield
+        finally:
+            self.seconds[stage] += time.perf_counter() - t0
+
+
+@dataclass
+class Model:
+    """Everything a step needs besides the particles: constants and the chosen strategies."""
+
+    rho0: float
+    nu: float
+    gravity: np.ndarray
+    dx: float
+    h: float
+    kernel: Kernel
+    scheme: GradientScheme
+    detector: object
+    pressure: PressureSolver
+    alpha: float
+    blend: str
+    surface_pressure: str = "extrapolated"
+    density_invariance: str = "interior"
+    wet_fraction: float = 0.5
+    n0: float = field(init=False)
+    rho_ref: float = field(init=False)
+    wall_fluid_reference: float = field(init=False)
+
+    def __post_init__(self):
+        self.gravity = np.asarray(self.gravity, dtype=np.float64)
+        self.n0 = reference_number_density(self.kernel, self.dx, self.h)
+        self.rho_ref = self.rho0 * self.dx * self.dx * self.n0
+        self.wall_fluid_reference = wall_fluid_reference(self.kernel, self.dx, self.h)
+
+    @classmethod
+    def from_case(cls, case) -> "Model":
+        res, sol = case.resolution, case.solver
+        fs, ppe = sol.free_surface, sol.ppe
+        return cls(
+            rho0=case.physics.rho0, nu=case.physics.nu, gravity=np.array(case.physics.gravity),
+            dx=res.dx, h=res.dx * res.h_over_dx, kernel=get_kernel(res.kernel), scheme=get_scheme(sol.scheme),
+            detector=make_detector(fs.detector, fs.beta1, fs.beta2, fs.a_f, fs.d_c),
+            pressure=PressureSolver(ppe.rtol, ppe.max_iterations, ppe.solver, ppe.preconditioner, ppe.laplacian),
+            alpha=ppe.alpha, blend=ppe.blend, surface_pressure=fs.pressure,
+            density_invariance=ppe.density_invariance,
+        )
+
+    def ppe_source(self, div_u: np.ndarray, rho_star: np.ndarray, dt: float, truncated: np.ndarray) -> np.ndarray:
+        """Right side of eq. (11): blended divergence-free and density-invariance sources.
+
+        With ``density_invariance="interior"`` the density-invariance term is left out where
+        the kernel support is ``truncated`` by the free surface (see free_surface.near_surface).
+        """
+        df = self.rho0 * div_u / dt
+        di = self.rho0 * (1.0 - rho_star / self.rho_ref) / (dt * dt)
+        if self.density_invariance == "interior":
+            di = np.where(truncated, 0.0, di)
+        w_df = 1.0 - self.alpha if self.blend == "convex" else 1.0
+        return w_df * df + self.alpha * di
+
+
+@dataclass(frozen=True)
+class StepReport:
+    """Diagnostics of one step."""
+
+    solve: SolveReport
+    n_surface: int
+    n_gradient_fallback: int
+    max_speed: float
+
+
+def step(ps: ParticleSet, model: Model, dt: float, timer: StageTimer) -> StepReport:
+    """Advance the particles by one projection step of length dt, in place."""
+    nf, nu_ = ps.n_fluid, ps.n_unknowns
+    volume = ps.m / model.rho0
+    with timer("neighbours"):
+        st_n = Stencil.build(ps.x, volume, model.h, model.kernel)
+    with timer("operators"):
+        visc = viscous_acceleration(st_n, ps.u, model.nu, nf)
+        u_n = ps.u[:nf].copy()
+        u_star = ps.u.copy()
+        u_star[:nf] = u_n + (model.gravity[None, :] + visc) * dt
+        x_star = ps.x.copy()
+        x_star[:nf] += u_star[:nf] * dt
+    with timer("neighbours"):
+        st = Stencil.build(x_star, volume, model.h, model.kernel)
+    with timer("operators"):
+        rho_star = kernel_sum(st, ps.m, nf)
+        u_div = u_star.copy()
+        u_div[nf:] += model.gravity[None, :] * dt  # METHOD.md 5.4 rule 1
+        div_u = divergence(st, u_div, nf)
+    with timer("free_surface"):
+        surface = model.detector.detect(st, nf, model.n0, model.dx)
+    with timer("ppe_assembly"):
+        dry = dry_walls(st, ps, model.wall_fluid_reference, model.wet_fraction)
+        st_p = pressure_stencil(st, ps, dry)
+        dirichlet = np.concatenate([surface.flags, dry])
+        p_dirichlet = np.zeros(nu_)
+        p_dirichlet[:nf] = surface_pressure(st_p, surface.flags, ps.grad_p[:nf], model.dx, model.surface_pressure)
+        source = np.zeros(nu_)
+        source[:nf] = model.ppe_source(div_u, rho_star, dt, near_surface(st, surface.flags))
+        wall_rhs = np.zeros(nu_)
+        wall_rhs[nf:] = wall_neumann_rhs(ps, model.gravity, model.rho0)
+        offset = dummy_pressure_offset(ps, model.gravity, model.rho0)
+        A, b, degenerate = model.pressure.assemble(st_p, ps.kind, ps.owner, dirichlet, p_dirichlet, source,
+                                                   ps.normal, wall_rhs, offset, nu_)
+    with timer("ppe_solve"):
+        n_dir = int(np.count_nonzero(dirichlet | degenerate))
+        p_unk, report = model.pressure.solve(A, b, ps.p[:nu_], n_dir, int(np.count_nonzero(degenerate)))
+    with timer("operators"):
+        p = np.empty(ps.n)
+        p[:nu_] = p_unk
+        fill_dummy_pressure(p, ps, offset)
+        grad = model.scheme.prepare(st_p, nf)
+        grad_p = grad.gradient(p)
+        u_new = u_star[:nf] - (dt / model.rho0) * grad_p
+        ps.x[:nf] += 0.5 * (u_n + u_new) * dt
+        ps.u[:nf] = u_new
+        ps.p[:] = p
+        ps.rho[:nf] = rho_star
+        ps.grad_p[:nf] = grad_p
+        ps.free_surface[:] = False
+        ps.free_surface[:nf] = surface.flags
+    speed = float(np.sqrt((u_new * u_new).sum(axis=1)).max()) if nf else 0.0
+    return StepReport(report, int(np.count_nonzero(surface.flags)), grad.n_fallback, speed)

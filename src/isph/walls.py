@@ -1,0 +1,111 @@
+"""Wall and dummy particle rules (METHOD.md 5.3-5.5).
+
+* Dummy pressure: p_d = p_w(d) + c_d with c_d = rho0 ((g - a_w) . n) ((r_d - r_w) . n), the
+  extrapolation consistent with eq. (16) along the wall normal (for the bed, p_w + rho0 g s).
+* Boundary velocity in the divergence (eq. 13): u*_b = u_b^n + g dt (METHOD.md 5.4 rule 1),
+  so that the velocity jump across the wall and the Neumann row do not both act as a source.
+* Boundary velocity in the viscous term (eq. 14): the wall's own velocity (no slip).
+* Dry wall particles get p = 0 (METHOD.md 5.4 rule 2, extended to the waterline: see dry_walls)
+  and are no neighbours in the pressure operators.
+"""
+
+from __future__ import annotations
+
+import numba
+import numpy as np
+
+from .operators.stencil import Stencil
+from .particles import ParticleSet
+
+
+def dummy_pressure_offset(ps: ParticleSet, gravity: np.ndarray, rho0: float) -> np.ndarray:
+    """(N,) c_d for dummy particles (zero elsewhere)."""
+    out = np.zeros(ps.n)
+    d = ps.dummy
+    if ps.n_dummy == 0:
+        return out
+    owner = ps.owner[d]
+    n = ps.normal[d]
+    g_eff = gravity[None, :] - ps.a_wall[owner]
+    s = np.einsum("ij,ij->i", ps.x[d] - ps.x[owner], n)
+    out[d] = rho0 * np.einsum("ij,ij->i", g_eff, n) * s
+    return out
+
+
+def fill_dummy_pressure(p: np.ndarray, ps: ParticleSet, offset: np.ndarray) -> None:
+    """Set p at dummy particles from their owners, in place."""
+    d = ps.dummy
+    p[d] = p[ps.owner[d]] + offset[d]
+
+
+def wall_neumann_rhs(ps: ParticleSet, gravity: np.ndarray, rho0: float) -> np.ndarray:
+    """(n_wall,) right side of eq. (16): rho0 n . (g - a_w) at each wall particle."""
+    w = ps.wall
+    return rho0 * np.einsum("ij,ij->i", ps.normal[w], gravity[None, :] - ps.a_wall[w])
+
+
+def wall_fluid_reference(kernel, dx: float, h: float) -> float:
+    """sum_j W_ij over the fluid lattice seen by a wall particle of a straight, submerged wall.
+
+    The wall particle sits dx/2 behind the wall line and the first fluid row dx/2 in front,
+    so the fluid is the half lattice at distances >= dx along the normal.
+    """
+    from .geometry import fill_rectangle
+
+    m = int(np.ceil(kernel.support * h / dx)) + 1
+    pts = fill_rectangle((-(m + 0.5) * dx, 0.5 * dx), ((m + 0.5) * dx, (m + 1.5) * dx), dx)
+    w, _ = kernel.evaluate(np.hypot(pts[:, 0], pts[:, 1]), h)
+    return float(w.sum())
+
+
+@numba.njit(cache=True, parallel=True)
+def _fluid_sum(offsets, indices, w, n_fluid, lo_row, hi_row, out):
+    for i in numba.prange(lo_row, hi_row):
+        s = 0.0
+        for k in range(offsets[i], offsets[i + 1]):
+            if indices[k] < n_fluid:
+                s += w[k]
+        out[i - lo_row] = s
+
+
+def dry_walls(stencil: Stencil, ps: ParticleSet, reference: float, wet_fraction: float = 0.5) -> np.ndarray:
+    """(n_wall,) True for wall particles out of the water.
+
+    A wall particle is wet when the fluid fills at least ``wet_fraction`` of the kernel
+    support it would see on a submerged straight wall (``reference``, from
+    :func:`wall_fluid_reference`). This extends METHOD.md 5.4 rule 2 (no fluid neighbour)
+    to the particles just above the waterline, whose Neumann rows have only fluid below
+    them and would otherwise float to pressures above the surface pressure.
+    """
+    out = np.empty(ps.n_wall)
+    nl = stencil.neighbours
+    _fluid_sum(nl.offsets, nl.indices, stencil.w, ps.n_fluid, ps.n_fluid, ps.n_fluid + ps.n_wall, out)
+    return out < wet_fraction * reference
+
+
+@numba.njit(cache=True, parallel=True)
+def _mask_pairs(offsets, indices, w, dwdr, excluded, n_rows, w_out, dwdr_out):
+    for i in numba.prange(n_rows):
+        for k in range(offsets[i], offsets[i + 1]):
+            if excluded[indices[k]]:
+                w_out[k] = 0.0
+                dwdr_out[k] = 0.0
+            else:
+                w_out[k] = w[k]
+                dwdr_out[k] = dwdr[k]
+
+
+def pressure_stencil(stencil: Stencil, ps: ParticleSet, dry: np.ndarray) -> Stencil:
+    """The stencil for the PPE and the pressure gradient: dry wall particles and their dummies
+    are no neighbours there (their pressure is not that of water). Other sums keep them."""
+    excluded = np.zeros(ps.n, dtype=np.bool_)
+    excluded[ps.wall] = dry
+    d = ps.dummy
+    excluded[d] = excluded[ps.owner[d]]
+    if not excluded.any():
+        return stencil
+    nl = stencil.neighbours
+    w = np.empty_like(stencil.w)
+    dwdr = np.empty_like(stencil.dwdr)
+    _mask_pairs(nl.offsets, nl.indices, stencil.w, stencil.dwdr, excluded, nl.n, w, dwdr)
+    return Stencil(nl, w, dwdr, stencil.volume, stencil.h, stencil.kernel)
