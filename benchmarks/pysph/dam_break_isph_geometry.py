@@ -20,7 +20,13 @@ A thin subclass of ``pysph.examples.dam_break_2d.DamBreak2D`` (PySPH 1.0b2):
   front of the connected fluid near the bed, ignoring stray particles) and
   the number of fluid particles faster than 3 m/s.
 
-Run it with the PySPH virtual environment (outside the repository), e.g.::
+Needs PySPH 1.0b2 in its own virtual environment (outside the repository)::
+
+    python3 -m venv /work/pysph-venv
+    /work/pysph-venv/bin/pip install numpy cython cyarray mako setuptools wheel
+    /work/pysph-venv/bin/pip install --no-build-isolation pysph==1.0b2
+
+Run it from this folder with that environment's python, e.g.::
 
     /work/pysph-venv/bin/python dam_break_isph_geometry.py --scheme sisph \
         --dx 0.00833 --timestep 3.05e-4 --tf 0.1 --disable-output -q \
@@ -29,15 +35,19 @@ Run it with the PySPH virtual environment (outside the repository), e.g.::
     /work/pysph-venv/bin/python dam_break_isph_geometry.py --scheme iisph \
         --dx 0.00833 --tf 0.1 --disable-output -q -d /tmp/pysph_runs/iisph_60
 
-Add ``--openmp`` (with ``OMP_NUM_THREADS=2 OMP_WAIT_POLICY=PASSIVE``) for
+For iisph at a fixed step add ``--timestep 3.05e-4 --no-adaptive-timestep``
+(its adaptive step diverges at dx = 0.00408; see RESULTS.md).  Add ``--openmp`` (with ``OMP_NUM_THREADS=2 OMP_WAIT_POLICY=PASSIVE``) for
 threads.  The first run of a configuration compiles it (cached in ~/.pysph);
 ``setup_s`` in the RESULT line shows how long setup took.
 """
 
 import json
+import os
+import sys
 import time
 
 import numpy as np
+from compyle.config import get_config
 
 import pysph.examples.dam_break_2d as db
 from pysph.base.utils import get_particle_array
@@ -112,6 +122,12 @@ class DamBreakISPHGeometry(db.DamBreak2D):
 
     def post_step(self, solver):
         self._dts.append(solver.dt)
+        if len(self._dts) % 100 == 0:
+            # progress line (stderr), so long runs can be watched
+            sys.stderr.write("step %d t %.5f dt %.3e wall %.1f s\n" % (
+                len(self._dts), solver.t, solver.dt,
+                time.time() - self._t_start))
+            sys.stderr.flush()
 
 
 def connected_front(x, y, dx):
@@ -128,9 +144,11 @@ def main():
     app = DamBreakISPHGeometry()
     t0 = time.time()
     app.setup()
-    t1 = time.time()
+    t1 = app._t_start = time.time()
+    c1, load1 = time.process_time(), os.getloadavg()[0]
     app.solve()
     t2 = time.time()
+    c2, load2 = time.process_time(), os.getloadavg()[0]
     pas = {pa.name: pa for pa in app.particles}
     fl, bd = pas['fluid'], pas['boundary']
     nf, nb = fl.get_number_of_particles(), bd.get_number_of_particles()
@@ -144,14 +162,16 @@ def main():
         scheme=app.options.scheme, dx=app.dx, h=app.h, nu=app.scheme.scheme.nu,
         n_fluid=nf, n_boundary=nb, n_total=nf + nb,
         nx=app._nx, ny=app._ny,
-        openmp=bool(app.options.with_openmp),
+        openmp=bool(get_config().use_openmp),
+        omp_num_threads=os.environ.get('OMP_NUM_THREADS'),
         t_end=float(app.solver.t), steps=steps,
         dt_first=float(dts[0]) if steps else None,
         dt_min=float(dts.min()) if steps else None,
         dt_mean=float(dts.mean()) if steps else None,
         dt_max=float(dts.max()) if steps else None,
         dt_last=float(dts[-1]) if steps else None,
-        setup_s=t1 - t0, solve_s=solve_s,
+        setup_s=t1 - t0, solve_s=solve_s, solve_cpu_s=c2 - c1,
+        loadavg_start=load1, loadavg_end=load2,
         s_per_step=solve_s / max(steps, 1),
         particle_steps_per_s=(nf + nb) * steps / solve_s,
         wall_s_per_sim_s=solve_s / float(app.solver.t),

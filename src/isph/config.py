@@ -91,7 +91,8 @@ class PPE:
                                  "not where the free surface truncates the kernel support; everywhere",
                                  choices=("interior", "everywhere"))
     laplacian: str = _f("corrected", "str", "", "corrected = eq. (15) made exact for linear fields where the "
-                        "support is truncated; shao_lo = eq. (15) as published", choices=("corrected", "shao_lo"))
+                        "support is truncated; corrected_near_surface = only next to the free surface; shao_lo = eq. (15) "
+                        "as published", choices=("corrected", "corrected_near_surface", "shao_lo"))
 
 
 @dataclass(frozen=True)
@@ -109,10 +110,28 @@ class FreeSurface:
 
 
 @dataclass(frozen=True)
+class WallRules:
+    wet_fraction: float = _f(0.5, "float", "-", "a wall particle is wet (Neumann row) when the fluid fills this "
+                             "fraction of the support it has on a submerged wall; else p = 0 and it is no "
+                             "neighbour in the pressure operators", lo=0.0, hi=1.0)
+    clearance: float = _f(0.25, "float", "dx", "closest a fluid particle may come to a wall line before it is "
+                          "put back (kinematic no-penetration)", lo=-10.0, hi=1.0)
+
+
+@dataclass(frozen=True)
+class Shifting:
+    enabled: bool = _f(False, "bool", "", "particle shifting of Lind et al. (2012); the paper does not shift")
+    coefficient: float = _f(2.0, "float", "-", "A in D = A h |u| dt", lo=0.0, hi=100.0)
+    max_shift: float = _f(0.2, "float", "dx", "largest shift per step", lo=0.0, hi=1.0)
+
+
+@dataclass(frozen=True)
 class Solver:
     scheme: str = _f("c1ki", "str", "", "pressure-gradient scheme", choices=tuple(SCHEMES))
     ppe: PPE = field(default_factory=PPE, metadata=dict(kind="section"))
     free_surface: FreeSurface = field(default_factory=FreeSurface, metadata=dict(kind="section"))
+    walls: WallRules = field(default_factory=WallRules, metadata=dict(kind="section"))
+    shifting: Shifting = field(default_factory=Shifting, metadata=dict(kind="section"))
 
 
 @dataclass(frozen=True)
@@ -288,7 +307,8 @@ def _build(cls, data: Any, prefix: str, errors: list[str]):
 
 
 _SECTION_TYPES = {"physics": Physics, "resolution": Resolution, "time": Time, "output": Output,
-                  "solver": Solver, "ppe": PPE, "free_surface": FreeSurface}
+                  "solver": Solver, "ppe": PPE, "free_surface": FreeSurface, "walls": WallRules,
+                  "shifting": Shifting}
 
 
 def _validate(case: Case, errors: list[str]) -> None:

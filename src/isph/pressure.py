@@ -59,7 +59,7 @@ class SolveReport:
 
 @numba.njit(cache=True, parallel=True)
 def _assemble(offsets, indices, xij, yij, rij, w, dwdr, kind, owner, dirichlet, p_dirichlet, volume, eta2,
-              source, normal, wall_rhs, dummy_offset, inv_h, dmin, n_unk, diag_dirichlet, corrected,
+              source, normal, wall_rhs, dummy_offset, inv_h, dmin, n_unk, diag_dirichlet, corrected_rows,
               gx_tmp, gy_tmp, data, cols, rhs, degenerate):
     for i in numba.prange(n_unk):
         lo = offsets[i]
@@ -72,7 +72,7 @@ def _assemble(offsets, indices, xij, yij, rij, w, dwdr, kind, owner, dirichlet, 
             rhs[i] = diag_dirichlet * p_dirichlet[i]
             continue
         if kind[i] == 0:  # interior fluid row, eq. (15), optionally first-order corrected
-            use_corr = corrected and sfdi_row(i, lo, hi, indices, xij, yij, rij, w, dmin, gx_tmp, gy_tmp)
+            use_corr = corrected_rows[i] and sfdi_row(i, lo, hi, indices, xij, yij, rij, w, dmin, gx_tmp, gy_tmp)
             bx = 0.0
             by = 0.0
             if use_corr:
@@ -172,7 +172,7 @@ class PressureSolver:
         self.preconditioner = preconditioner
 
     def assemble(self, stencil: Stencil, kind, owner, dirichlet, p_dirichlet, source, normal, wall_rhs,
-                 dummy_offset, n_unknowns: int):
+                 dummy_offset, n_unknowns: int, near_surface=None):
         """Return (A, b, degenerate_walls).
 
         ``dirichlet`` and ``p_dirichlet`` (the imposed values), ``source`` and ``wall_rhs`` have
@@ -184,13 +184,19 @@ class PressureSolver:
         cols = np.empty(nnz, dtype=np.int32)
         rhs = np.empty(n_unknowns)
         degenerate = np.zeros(n_unknowns, dtype=np.bool_)
-        corrected = self.laplacian == "corrected"
-        gx_tmp = np.empty(nnz if corrected else 0)
-        gy_tmp = np.empty(nnz if corrected else 0)
+        if self.laplacian == "corrected":
+            corrected_rows = np.ones(n_unknowns, dtype=np.bool_)
+        elif self.laplacian == "corrected_near_surface" and near_surface is not None:
+            corrected_rows = np.zeros(n_unknowns, dtype=np.bool_)
+            corrected_rows[:near_surface.shape[0]] = near_surface
+        else:
+            corrected_rows = np.zeros(n_unknowns, dtype=np.bool_)
+        gx_tmp = np.empty(nnz)
+        gy_tmp = np.empty(nnz)
         h = stencil.h
         _assemble(nl.offsets, nl.indices, nl.xij, nl.yij, nl.rij, stencil.w, stencil.dwdr, kind, owner,
                   dirichlet, p_dirichlet, stencil.volume, ETA2_OVER_H2 * h * h, source, normal, wall_rhs,
-                  dummy_offset, 1.0 / h, SFDI_MIN_DETERMINANT, n_unknowns, 1.0 / (h * h), corrected,
+                  dummy_offset, 1.0 / h, SFDI_MIN_DETERMINANT, n_unknowns, 1.0 / (h * h), corrected_rows,
                   gx_tmp, gy_tmp, data, cols, rhs, degenerate)
         A = sp.csr_matrix((data, cols, nl.offsets[:n_unknowns + 1]), shape=(n_unknowns, n_unknowns))
         A.sum_duplicates()

@@ -6,6 +6,7 @@
     4. PPE (11) with the Laplacian (15), wall rows (16); solve for p_{n+1}
     5. grad p_{n+1} with the selected scheme - the only place the scheme enters
     6. u_{n+1} = u* - dt/rho0 grad p_{n+1};  r_{n+1} = r_n + (u_n + u_{n+1}) dt / 2        (6)-(8)
+    7. optional particle shifting; the kinematic no-penetration guard of walls.py
 """
 
 from __future__ import annotations
@@ -23,8 +24,9 @@ from .operators import GradientScheme, Stencil, get_scheme
 from .operators.sums import divergence, kernel_sum, viscous_acceleration
 from .particles import ParticleSet
 from .pressure import PressureSolver, SolveReport
+from .shifting import shift_particles
 from .walls import (
-    dry_walls, dummy_pressure_offset, fill_dummy_pressure, pressure_stencil, wall_fluid_reference, wall_neumann_rhs,
+    dry_walls, dummy_pressure_offset, fill_dummy_pressure, keep_off_walls, pressure_stencil, wall_fluid_reference, wall_neumann_rhs,
 )
 
 
@@ -61,6 +63,10 @@ class Model:
     surface_pressure: str = "extrapolated"
     density_invariance: str = "interior"
     wet_fraction: float = 0.5
+    wall_clearance: float = 0.25
+    shifting: bool = False
+    shifting_coefficient: float = 2.0
+    max_shift: float = 0.2
     n0: float = field(init=False)
     rho_ref: float = field(init=False)
     wall_fluid_reference: float = field(init=False)
@@ -81,7 +87,9 @@ class Model:
             detector=make_detector(fs.detector, fs.beta1, fs.beta2, fs.a_f, fs.d_c),
             pressure=PressureSolver(ppe.rtol, ppe.max_iterations, ppe.solver, ppe.preconditioner, ppe.laplacian),
             alpha=ppe.alpha, blend=ppe.blend, surface_pressure=fs.pressure,
-            density_invariance=ppe.density_invariance,
+            density_invariance=ppe.density_invariance, wet_fraction=sol.walls.wet_fraction,
+            wall_clearance=sol.walls.clearance, shifting=sol.shifting.enabled,
+            shifting_coefficient=sol.shifting.coefficient, max_shift=sol.shifting.max_shift,
         )
 
     def ppe_source(self, div_u: np.ndarray, rho_star: np.ndarray, dt: float, truncated: np.ndarray) -> np.ndarray:
@@ -105,6 +113,7 @@ class StepReport:
     solve: SolveReport
     n_surface: int
     n_gradient_fallback: int
+    n_wall_guarded: int
     max_speed: float
 
 
@@ -137,12 +146,13 @@ def step(ps: ParticleSet, model: Model, dt: float, timer: StageTimer) -> StepRep
         p_dirichlet = np.zeros(nu_)
         p_dirichlet[:nf] = surface_pressure(st_p, surface.flags, ps.grad_p[:nf], model.dx, model.surface_pressure)
         source = np.zeros(nu_)
-        source[:nf] = model.ppe_source(div_u, rho_star, dt, near_surface(st, surface.flags))
+        truncated = near_surface(st, surface.flags)
+        source[:nf] = model.ppe_source(div_u, rho_star, dt, truncated)
         wall_rhs = np.zeros(nu_)
         wall_rhs[nf:] = wall_neumann_rhs(ps, model.gravity, model.rho0)
         offset = dummy_pressure_offset(ps, model.gravity, model.rho0)
         A, b, degenerate = model.pressure.assemble(st_p, ps.kind, ps.owner, dirichlet, p_dirichlet, source,
-                                                   ps.normal, wall_rhs, offset, nu_)
+                                                   ps.normal, wall_rhs, offset, nu_, truncated)
     with timer("ppe_solve"):
         n_dir = int(np.count_nonzero(dirichlet | degenerate))
         p_unk, report = model.pressure.solve(A, b, ps.p[:nu_], n_dir, int(np.count_nonzero(degenerate)))
@@ -155,10 +165,14 @@ def step(ps: ParticleSet, model: Model, dt: float, timer: StageTimer) -> StepRep
         u_new = u_star[:nf] - (dt / model.rho0) * grad_p
         ps.x[:nf] += 0.5 * (u_n + u_new) * dt
         ps.u[:nf] = u_new
+        if model.shifting:
+            shift_particles(st, ps.x, ps.u, surface.flags, grad, dt, model.dx, model.shifting_coefficient,
+                            model.max_shift)
+        n_guarded = keep_off_walls(st, ps, model.dx, model.wall_clearance * model.dx)
         ps.p[:] = p
         ps.rho[:nf] = rho_star
         ps.grad_p[:nf] = grad_p
         ps.free_surface[:] = False
         ps.free_surface[:nf] = surface.flags
-    speed = float(np.sqrt((u_new * u_new).sum(axis=1)).max()) if nf else 0.0
-    return StepReport(report, int(np.count_nonzero(surface.flags)), grad.n_fallback, speed)
+    speed = float(np.sqrt((ps.u[:nf] ** 2).sum(axis=1)).max()) if nf else 0.0
+    return StepReport(report, int(np.count_nonzero(surface.flags)), grad.n_fallback, n_guarded, speed)

@@ -109,3 +109,49 @@ def pressure_stencil(stencil: Stencil, ps: ParticleSet, dry: np.ndarray) -> Sten
     dwdr = np.empty_like(stencil.dwdr)
     _mask_pairs(nl.offsets, nl.indices, stencil.w, stencil.dwdr, excluded, nl.n, w, dwdr)
     return Stencil(nl, w, dwdr, stencil.volume, stencil.h, stencil.kernel)
+
+
+@numba.njit(cache=True, parallel=True)
+def _keep_off_walls(offsets, indices, kind, x, u, normal, n_fluid, line_offset, clearance, moved):
+    for i in numba.prange(n_fluid):
+        best = 1e300
+        w = -1
+        for k in range(offsets[i], offsets[i + 1]):
+            j = indices[k]
+            if kind[j] != 1:
+                continue
+            d2 = (x[i, 0] - x[j, 0]) ** 2 + (x[i, 1] - x[j, 1]) ** 2
+            if d2 < best:
+                best = d2
+                w = j
+        moved[i] = False
+        if w < 0:
+            continue
+        nx = normal[w, 0]
+        ny = normal[w, 1]
+        s = (x[i, 0] - x[w, 0]) * nx + (x[i, 1] - x[w, 1]) * ny - line_offset
+        if s < clearance:
+            x[i, 0] += (clearance - s) * nx
+            x[i, 1] += (clearance - s) * ny
+            un = (u[i, 0] - u[w, 0]) * nx + (u[i, 1] - u[w, 1]) * ny
+            if un < 0.0:
+                u[i, 0] -= un * nx
+                u[i, 1] -= un * ny
+            moved[i] = True
+
+
+def keep_off_walls(stencil: Stencil, ps: ParticleSet, dx: float, clearance: float) -> int:
+    """Kinematic no-penetration: a fluid particle closer than ``clearance`` (m) to the wall line
+    (dx/2 in front of its nearest wall particle, along that particle's normal) is put back at
+    that distance and loses its velocity into the wall. Returns how many were moved.
+
+    The pressure Neumann condition keeps particles off walls in smooth flow; where the
+    flow is singular (the toe of a collapsing column, splashes landing on a wall) a linear
+    gradient fit cannot, and without this guard particles drift through the wall layer.
+    """
+    moved = np.empty(ps.n_fluid, dtype=np.bool_)
+    nl = stencil.neighbours
+    _keep_off_walls(nl.offsets, nl.indices, ps.kind, ps.x, ps.u, ps.normal, ps.n_fluid, 0.5 * dx,
+                    float(clearance), moved)
+    return int(np.count_nonzero(moved))
+

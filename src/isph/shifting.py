@@ -1,0 +1,72 @@
+"""Particle shifting (Lind et al. 2012, J. Comput. Phys. 231:1499; METHOD.md 8.3).
+
+Fluid particles are moved down the gradient of the particle concentration,
+
+    dr_i = -D_i grad C_i,   D_i = A h |u_i| dt,
+    grad C_i = sum_j V_j (1 + R (W_ij / W(dx))^n) grad_i W_ij     (R = 0.2, n = 4),
+
+which keeps the distribution near-uniform where a Lagrangian ISPH flow stretches it
+(the toe of a dam break). At the free surface only the tangential part is kept,
+dr <- (I - n n) dr with n = -grad C / |grad C|, so the surface does not diffuse. The
+shift is capped at ``max_shift`` dx. Velocities are corrected to first order,
+u_i <- u_i + dr_i . grad u_i. The paper does not shift; it is off unless a case asks.
+"""
+
+from __future__ import annotations
+
+import numba
+import numpy as np
+
+from .operators.base import GradientOperator
+from .operators.stencil import Stencil
+
+
+@numba.njit(cache=True, parallel=True)
+def _concentration_gradient(offsets, indices, xij, yij, rij, w, dwdr, volume, w_dx, n_rows, out):
+    for i in numba.prange(n_rows):
+        gx = 0.0
+        gy = 0.0
+        for k in range(offsets[i], offsets[i + 1]):
+            r = rij[k]
+            if r == 0.0:
+                continue
+            q = w[k] / w_dx
+            f = volume[indices[k]] * (1.0 + 0.2 * q * q * q * q) * dwdr[k] / r
+            gx += f * xij[k]
+            gy += f * yij[k]
+        out[i, 0] = gx
+        out[i, 1] = gy
+
+
+def shift_particles(stencil: Stencil, x: np.ndarray, u: np.ndarray, surface: np.ndarray, grad_op: GradientOperator,
+                    dt: float, dx: float, coefficient: float = 2.0, max_shift: float = 0.2) -> float:
+    """Shift the fluid particles (the first len(surface) rows of x and u) in place.
+
+    ``surface`` flags the particles that shift only tangentially. Returns the largest
+    shift in units of dx.
+    """
+    nf = surface.shape[0]
+    nl = stencil.neighbours
+    w_dx = stencil.kernel.w_scalar(dx, stencil.h)
+    grad_c = np.empty((nf, 2))
+    _concentration_gradient(nl.offsets, nl.indices, nl.xij, nl.yij, nl.rij, stencil.w, stencil.dwdr,
+                            stencil.volume, w_dx, nf, grad_c)
+    speed = np.sqrt((u[:nf] ** 2).sum(axis=1))
+    dr = -(coefficient * stencil.h * dt) * speed[:, None] * grad_c
+    if surface.any():
+        g = grad_c[surface]
+        norm = np.hypot(g[:, 0], g[:, 1])
+        n = np.where(norm[:, None] > 0, -g / np.maximum(norm, 1e-300)[:, None], 0.0)
+        d = dr[surface]
+        dr[surface] = d - np.einsum("ij,ij->i", d, n)[:, None] * n
+    length = np.hypot(dr[:, 0], dr[:, 1])
+    cap = max_shift * dx
+    too_far = length > cap
+    dr[too_far] *= (cap / length[too_far])[:, None]
+    # first-order correction of the velocity to the new position
+    gux = grad_op.gradient(u[:, 0])
+    guy = grad_op.gradient(u[:, 1])
+    u[:nf, 0] += dr[:, 0] * gux[:, 0] + dr[:, 1] * gux[:, 1]
+    u[:nf, 1] += dr[:, 0] * guy[:, 0] + dr[:, 1] * guy[:, 1]
+    x[:nf] += dr
+    return float(length.max() / dx) if nf else 0.0
