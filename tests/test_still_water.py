@@ -68,3 +68,39 @@ def test_the_published_laplacian_leaves_a_surface_layer_error():
 
 def test_solver_options_are_checked():
     assert PressureSolver(method="gmres").method == "gmres"
+
+
+def sliding_layer(mode):
+    return case_from_dict({
+        "name": "slide", "resolution": {"dx": DX}, "time": {"t_end": 1.0, "dt": 2e-4},
+        "walls": [{"name": "floor", "points": [[-0.5, 0.6], [-0.5, 0], [3.0, 0], [3.0, 0.6]]}],
+        "fluid": [{"name": "layer", "min": [0, 0], "max": [1.0, 0.2], "velocity": [2.0, 0.0]}],
+        "solver": {"walls": {"divergence_velocity": mode}}})
+
+
+def _bed_pressure_ratio(mode):
+    """Bed pressure under the middle of a layer sliding at 2 m/s, over the same layer at rest."""
+    out = []
+    for case in (sliding_layer(mode), case_from_dict({**_as_dict(sliding_layer(mode)), "fluid": [
+            {"name": "layer", "min": [0, 0], "max": [1.0, 0.2]}]})):
+        ps, _ = run(case, 100, dt=2e-4)
+        x = ps.x[:ps.n_fluid]
+        centre = x[:, 0].mean()
+        bed = (np.abs(x[:, 0] - centre) < 0.011) & (x[:, 1] < DX)
+        out.append(ps.p[:ps.n_fluid][bed].mean())
+    return out[0] / out[1]
+
+
+def _as_dict(case):
+    from isph.config import case_to_dict
+
+    return case_to_dict(case)
+
+
+def test_fluid_sliding_over_a_bed_keeps_its_pressure_with_free_slip_divergence():
+    assert _bed_pressure_ratio("free_slip") == pytest.approx(1.0, abs=0.03)
+
+
+def test_wall_velocity_rule_in_the_divergence_inflates_the_bed_pressure_of_a_sliding_layer():
+    # METHOD.md 5.4 rule 1 alone: the tangential velocity jump over the wall lattice is a PPE source
+    assert _bed_pressure_ratio("wall") > 1.5

@@ -114,6 +114,9 @@ class WallRules:
     wet_fraction: float = _f(0.5, "float", "-", "a wall particle is wet (Neumann row) when the fluid fills this "
                              "fraction of the support it has on a submerged wall; else p = 0 and it is no "
                              "neighbour in the pressure operators", lo=0.0, hi=1.0)
+    divergence_velocity: str = _f("free_slip", "str", "", "wall and dummy velocity in the divergence (eq. 13): "
+                                  "free_slip = fluid's tangential velocity and (u_w + g dt) normal; wall = "
+                                  "u_w + g dt (METHOD.md 5.4 rule 1)", choices=("free_slip", "wall"))
     clearance: float = _f(0.25, "float", "dx", "closest a fluid particle may come to a wall line before it is "
                           "put back (kinematic no-penetration)", lo=-10.0, hi=1.0)
 

@@ -26,7 +26,7 @@ from .particles import ParticleSet
 from .pressure import PressureSolver, SolveReport
 from .shifting import shift_particles
 from .walls import (
-    dry_walls, dummy_pressure_offset, fill_dummy_pressure, keep_off_walls, pressure_stencil, wall_fluid_reference, wall_neumann_rhs,
+    divergence_velocity, dry_walls, dummy_pressure_offset, fill_dummy_pressure, keep_off_walls, pressure_stencil, wall_fluid_reference, wall_neumann_rhs,
 )
 
 
@@ -64,6 +64,7 @@ class Model:
     density_invariance: str = "interior"
     wet_fraction: float = 0.5
     wall_clearance: float = 0.25
+    divergence_velocity: str = "free_slip"
     shifting: bool = False
     shifting_coefficient: float = 2.0
     max_shift: float = 0.2
@@ -88,7 +89,8 @@ class Model:
             pressure=PressureSolver(ppe.rtol, ppe.max_iterations, ppe.solver, ppe.preconditioner, ppe.laplacian),
             alpha=ppe.alpha, blend=ppe.blend, surface_pressure=fs.pressure,
             density_invariance=ppe.density_invariance, wet_fraction=sol.walls.wet_fraction,
-            wall_clearance=sol.walls.clearance, shifting=sol.shifting.enabled,
+            wall_clearance=sol.walls.clearance, divergence_velocity=sol.walls.divergence_velocity,
+            shifting=sol.shifting.enabled,
             shifting_coefficient=sol.shifting.coefficient, max_shift=sol.shifting.max_shift,
         )
 
@@ -134,14 +136,14 @@ def step(ps: ParticleSet, model: Model, dt: float, timer: StageTimer) -> StepRep
         st = Stencil.build(x_star, volume, model.h, model.kernel)
     with timer("operators"):
         rho_star = kernel_sum(st, ps.m, nf)
-        u_div = u_star.copy()
-        u_div[nf:] += model.gravity[None, :] * dt  # METHOD.md 5.4 rule 1
+        dry = dry_walls(st, ps, model.wall_fluid_reference, model.wet_fraction)
+        u_div = divergence_velocity(st, ps, u_star, model.gravity, dt, model.divergence_velocity, dry)
         div_u = divergence(st, u_div, nf)
     with timer("free_surface"):
-        surface = model.detector.detect(st, nf, model.n0, model.dx)
-    with timer("ppe_assembly"):
-        dry = dry_walls(st, ps, model.wall_fluid_reference, model.wet_fraction)
+        # dry walls count as air: the toe of a surge over a dry bed is a surface particle
         st_p = pressure_stencil(st, ps, dry)
+        surface = model.detector.detect(st_p, nf, model.n0, model.dx)
+    with timer("ppe_assembly"):
         dirichlet = np.concatenate([surface.flags, dry])
         p_dirichlet = np.zeros(nu_)
         p_dirichlet[:nf] = surface_pressure(st_p, surface.flags, ps.grad_p[:nf], model.dx, model.surface_pressure)

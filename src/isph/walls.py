@@ -155,3 +155,52 @@ def keep_off_walls(stencil: Stencil, ps: ParticleSet, dx: float, clearance: floa
                     float(clearance), moved)
     return int(np.count_nonzero(moved))
 
+
+
+@numba.njit(cache=True, parallel=True)
+def _fluid_average(offsets, indices, w, u, n_fluid, lo_row, hi_row, out):
+    for i in numba.prange(lo_row, hi_row):
+        sx = 0.0
+        sy = 0.0
+        sw = 0.0
+        for k in range(offsets[i], offsets[i + 1]):
+            j = indices[k]
+            if j < n_fluid:
+                sx += w[k] * u[j, 0]
+                sy += w[k] * u[j, 1]
+                sw += w[k]
+        if sw > 0.0:
+            out[i - lo_row, 0] = sx / sw
+            out[i - lo_row, 1] = sy / sw
+        else:
+            out[i - lo_row, 0] = u[i, 0]
+            out[i - lo_row, 1] = u[i, 1]
+
+
+def divergence_velocity(stencil: Stencil, ps: ParticleSet, u_star: np.ndarray, gravity: np.ndarray, dt: float,
+                        mode: str, dry: np.ndarray | None = None) -> np.ndarray:
+    """Velocities for the divergence (eq. 13): fluid u*, and for wall and dummy particles
+
+    * ``wall``: u_b + g dt (METHOD.md 5.4 rule 1);
+    * ``free_slip``: normal component (u_b + g dt) . n as in rule 1, tangential component the
+      kernel average of the adjacent fluid's u*, so that fluid sliding over the wall lattice
+      sees no tangential velocity jump.
+    """
+    out = u_star.copy()
+    nf, nw = ps.n_fluid, ps.n_wall
+    out[nf:] += gravity[None, :] * dt
+    if mode == "wall" or nw == 0:
+        return out
+    nl = stencil.neighbours
+    avg = np.empty((nw, 2))
+    _fluid_average(nl.offsets, nl.indices, stencil.w, u_star, nf, nf, nf + nw, avg)
+    wall = ps.wall
+    n = ps.normal[wall]
+    un = np.einsum("ij,ij->i", out[wall], n)
+    slip = avg - np.einsum("ij,ij->i", avg, n)[:, None] * n + un[:, None] * n
+    if dry is not None:  # dry walls keep their own velocity
+        slip[dry] = out[wall][dry]
+    out[wall] = slip
+    d = ps.dummy
+    out[d] = out[ps.owner[d]]
+    return out
