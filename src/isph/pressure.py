@@ -31,12 +31,10 @@ import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
-from .operators.stencil import SFDI_MIN_DETERMINANT, Stencil, sfdi_row
+from .operators.stencil import NO_SKIP, SFDI_MIN_DETERMINANT, Stencil, sfdi_row
 from .operators.sums import ETA2_OVER_H2
 from .particles import Kind
 
-_FLUID = np.int8(Kind.FLUID)
-_WALL = np.int8(Kind.WALL)
 _DUMMY = np.int8(Kind.DUMMY)
 
 
@@ -60,7 +58,7 @@ class SolveReport:
 @numba.njit(cache=True, parallel=True)
 def _assemble(offsets, indices, xij, yij, rij, w, dwdr, kind, owner, dirichlet, p_dirichlet, volume, eta2,
               source, normal, wall_rhs, dummy_offset, inv_h, dmin, n_unk, diag_dirichlet, corrected_rows,
-              gx_tmp, gy_tmp, data, cols, rhs, degenerate):
+              is_dummy, gx_tmp, gy_tmp, data, cols, rhs, degenerate):
     for i in numba.prange(n_unk):
         lo = offsets[i]
         hi = offsets[i + 1]
@@ -72,7 +70,8 @@ def _assemble(offsets, indices, xij, yij, rij, w, dwdr, kind, owner, dirichlet, 
             rhs[i] = diag_dirichlet * p_dirichlet[i]
             continue
         if kind[i] == 0:  # interior fluid row, eq. (15), optionally first-order corrected
-            use_corr = corrected_rows[i] and sfdi_row(i, lo, hi, indices, xij, yij, rij, w, dmin, gx_tmp, gy_tmp)
+            use_corr = corrected_rows[i] and sfdi_row(i, lo, hi, indices, xij, yij, rij, w, dmin, gx_tmp, gy_tmp,
+                                                      NO_SKIP)
             bx = 0.0
             by = 0.0
             if use_corr:
@@ -109,26 +108,8 @@ def _assemble(offsets, indices, xij, yij, rij, w, dwdr, kind, owner, dirichlet, 
                 data[k] = e
             data[diag_slot] += diag
             rhs[i] = bi
-        else:  # wall row, eq. (16) by SFDI over fluid and wall neighbours
-            sxx = 0.0
-            syy = 0.0
-            sxy = 0.0
-            m = 0
-            for k in range(lo, hi):
-                j = indices[k]
-                r = rij[k]
-                if r == 0.0 or kind[j] == 2:
-                    continue
-                m += 1
-                ex = xij[k] / r
-                ey = yij[k] / r
-                sxx += w[k] * ex * ex
-                syy += w[k] * ey * ey
-                sxy += w[k] * ex * ey
-            den = sxx * syy - sxy * sxy
-            nx = normal[i, 0]
-            ny = normal[i, 1]
-            if m < 3 or sxx * syy <= 0.0 or den < dmin * sxx * syy:
+        else:  # wall row, eq. (16): the SFDI normal derivative over fluid and wall neighbours
+            if not sfdi_row(i, lo, hi, indices, xij, yij, rij, w, dmin, gx_tmp, gy_tmp, is_dummy):
                 degenerate[i] = True
                 for k in range(lo, hi):
                     cols[k] = i
@@ -136,27 +117,12 @@ def _assemble(offsets, indices, xij, yij, rij, w, dwdr, kind, owner, dirichlet, 
                 data[lo] = diag_dirichlet
                 rhs[i] = 0.0
                 continue
-            inv = 1.0 / den
-            diag_slot = -1
-            csum = 0.0
+            nx = normal[i, 0]
+            ny = normal[i, 1]
             for k in range(lo, hi):
                 j = indices[k]
-                r = rij[k]
-                cols[k] = i
-                data[k] = 0.0
-                if j == i and r == 0.0:
-                    diag_slot = k
-                    continue
-                if r == 0.0 or kind[j] == 2:
-                    continue
-                s = w[k] / (r * r) * inv
-                xj = -xij[k]
-                yj = -yij[k]
-                c = s * (nx * (syy * xj - sxy * yj) + ny * (sxx * yj - sxy * xj))
-                csum += c
-                cols[k] = j
-                data[k] = -inv_h * c
-            data[diag_slot] += inv_h * csum
+                cols[k] = j if kind[j] != 2 else i
+                data[k] = -inv_h * (nx * gx_tmp[k] + ny * gy_tmp[k])
             rhs[i] = -inv_h * wall_rhs[i]
 
 
@@ -197,7 +163,7 @@ class PressureSolver:
         _assemble(nl.offsets, nl.indices, nl.xij, nl.yij, nl.rij, stencil.w, stencil.dwdr, kind, owner,
                   dirichlet, p_dirichlet, stencil.volume, ETA2_OVER_H2 * h * h, source, normal, wall_rhs,
                   dummy_offset, 1.0 / h, SFDI_MIN_DETERMINANT, n_unknowns, 1.0 / (h * h), corrected_rows,
-                  gx_tmp, gy_tmp, data, cols, rhs, degenerate)
+                  kind == _DUMMY, gx_tmp, gy_tmp, data, cols, rhs, degenerate)
         A = sp.csr_matrix((data, cols, nl.offsets[:n_unknowns + 1]), shape=(n_unknowns, n_unknowns))
         A.sum_duplicates()
         return A, rhs, degenerate

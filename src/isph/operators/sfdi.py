@@ -18,7 +18,7 @@ import numba
 import numpy as np
 
 from .base import GradientScheme
-from .stencil import SFDI_MIN_DETERMINANT, Stencil, sfdi_row, sph_difference_row
+from .stencil import NO_SKIP, SFDI_MIN_DETERMINANT, Stencil, sfdi_row, sph_difference_row
 
 
 @numba.njit(cache=True, parallel=True)
@@ -27,7 +27,7 @@ def _sfdi_coefficients(offsets, indices, xij, yij, rij, w, dwdr, volume, dmin, c
     for i in numba.prange(n):
         lo = offsets[i]
         hi = offsets[i + 1]
-        if not sfdi_row(i, lo, hi, indices, xij, yij, rij, w, dmin, cx, cy):
+        if not sfdi_row(i, lo, hi, indices, xij, yij, rij, w, dmin, cx, cy, NO_SKIP):
             sph_difference_row(i, lo, hi, indices, xij, yij, rij, dwdr, volume, cx, cy)
             fallback[i] = True
 

@@ -20,6 +20,8 @@ from ..neighbours import NeighbourList, find_neighbours
 
 #: Fallback threshold on the normalised SFDI determinant (METHOD.md 6.5).
 SFDI_MIN_DETERMINANT = 0.05
+#: "skip no neighbour" for :func:`sfdi_row`.
+NO_SKIP = np.zeros(0, dtype=np.bool_)
 
 
 @dataclass(frozen=True)
@@ -147,19 +149,22 @@ def sph_difference_row(i, lo, hi, indices, xij, yij, rij, dwdr, volume, cx, cy):
 
 
 @numba.njit(cache=True, inline="always")
-def sfdi_row(i, lo, hi, indices, xij, yij, rij, w, dmin, cx, cy):
+def sfdi_row(i, lo, hi, indices, xij, yij, rij, w, dmin, cx, cy, skip):
     """Write row i of SFDI, eqs. (17)-(20); return False (writing nothing) if rank-deficient.
 
-    Rank-deficient means fewer than 3 neighbours at a positive distance, or a
-    normalised determinant 1 - n_xy^2/(n_x n_y) below ``dmin`` (METHOD.md 6.5).
+    Neighbours j with ``skip[j]`` get coefficient 0 and take no part (``skip`` may be
+    empty: no neighbour skipped). Rank-deficient means fewer than 3 neighbours at a
+    positive distance, or a normalised determinant 1 - n_xy^2/(n_x n_y) below ``dmin``
+    (METHOD.md 6.5).
     """
+    use_skip = skip.shape[0] > 0
     nx = 0.0
     ny = 0.0
     nxy = 0.0
     m = 0
     for k in range(lo, hi):
         r = rij[k]
-        if r == 0.0:
+        if r == 0.0 or (use_skip and skip[indices[k]]):
             continue
         m += 1
         ex = xij[k] / r
@@ -176,10 +181,10 @@ def sfdi_row(i, lo, hi, indices, xij, yij, rij, w, dmin, cx, cy):
     self_slot = -1
     for k in range(lo, hi):
         r = rij[k]
-        if r == 0.0:
+        if r == 0.0 or (use_skip and skip[indices[k]]):
             cx[k] = 0.0
             cy[k] = 0.0
-            if indices[k] == i:
+            if indices[k] == i and r == 0.0:
                 self_slot = k
             continue
         s = w[k] / (r * r) * inv
@@ -198,5 +203,5 @@ def sfdi_row(i, lo, hi, indices, xij, yij, rij, w, dmin, cx, cy):
 @numba.njit(cache=True, inline="always")
 def fallback_row(i, lo, hi, indices, xij, yij, rij, w, dwdr, volume, dmin, cx, cy):
     """The safe replacement for a rank-deficient C1_KI or MLS row: SFDI, else standard SPH (eq. 31)."""
-    if not sfdi_row(i, lo, hi, indices, xij, yij, rij, w, dmin, cx, cy):
+    if not sfdi_row(i, lo, hi, indices, xij, yij, rij, w, dmin, cx, cy, NO_SKIP):
         sph_difference_row(i, lo, hi, indices, xij, yij, rij, dwdr, volume, cx, cy)
