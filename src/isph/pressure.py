@@ -9,8 +9,9 @@ pressures are eliminated through p_d = p_w(d) + c_d (METHOD.md 5.5). Rows:
   The bracketed term (``laplacian="corrected"``, default) removes the first-order error of
   eq. (15) where the support is truncated (next to the free surface): G_i is the SFDI
   gradient of row i, so L_i is exact for linear fields and a hydrostatic column has no
-  spurious surface-layer pressure. It keeps the sparsity of eq. (15). ``"shao_lo"`` is
-  eq. (15) as published;
+  spurious surface-layer pressure. It keeps the sparsity of eq. (15).
+  ``"corrected_near_surface"`` corrects only rows whose support reaches a surface particle;
+  ``"shao_lo"`` is eq. (15) as published (docs/solver-notes.md compares them);
 * free-surface fluid and dry wall particles (METHOD.md 4.3, 5.4 rule 2): p_i = the
   imposed value (0, or the surface extrapolation of free_surface.py);
 * wall particles (eq. 16 by SFDI, METHOD.md 5.4a):

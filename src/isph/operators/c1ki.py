@@ -17,7 +17,6 @@ is rank-deficient too, and is flagged.
 from __future__ import annotations
 
 import numba
-import numpy as np
 
 from .base import GradientScheme
 from .stencil import SFDI_MIN_DETERMINANT, Stencil, fallback_row, sym3_inverse, sym3_min_eigenvalue

@@ -15,7 +15,6 @@ distinguish MLS from C1_KI (its "diffuse derivative"). Rank-deficient rows
 from __future__ import annotations
 
 import numba
-import numpy as np
 
 from .base import GradientScheme
 from .c1ki import MIN_MOMENT_EIGENVALUE

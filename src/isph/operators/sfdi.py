@@ -15,7 +15,6 @@ row falls back to standard SPH (eq. 31) and is flagged (METHOD.md 6.5).
 from __future__ import annotations
 
 import numba
-import numpy as np
 
 from .base import GradientScheme
 from .stencil import NO_SKIP, SFDI_MIN_DETERMINANT, Stencil, sfdi_row, sph_difference_row

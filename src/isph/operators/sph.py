@@ -15,7 +15,6 @@ near boundaries; that failure is what the other schemes correct.
 from __future__ import annotations
 
 import numba
-import numpy as np
 
 from .base import GradientScheme
 from .stencil import Stencil, sph_difference_row
