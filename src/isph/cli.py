@@ -187,6 +187,50 @@ def _cmd_bench(args) -> int:
     return 0
 
 
+# ---------------------------------------------------------------------------- cases and check
+
+
+def _add_cases(sub) -> None:
+    p = sub.add_parser("cases", help="list the built-in cases", description="List the built-in cases, one line each.")
+    p.set_defaults(func=_cmd_cases)
+    p = sub.add_parser(
+        "check",
+        help="validate a case (built-in name or TOML file) without running it",
+        description=("Load the case, apply --set overrides, build its particles and report their numbers, or "
+                     "every problem found, one line each (exit code 2). Nothing is run or written."),
+    )
+    p.add_argument("case", metavar="CASE_OR_FILE", help="a built-in case name (see `isph cases`) or a TOML file")
+    p.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
+                   help="override a key, e.g. --set time.t_end=0.5 --set solver.scheme=mls (repeatable)")
+    p.set_defaults(func=_cmd_check)
+
+
+def _cmd_cases(args) -> int:
+    from .cases import builtin_cases
+
+    for name, description in builtin_cases().items():
+        print(f"{name:16s} {description}")
+    return 0
+
+
+def _cmd_check(args) -> int:
+    from .cases import load_case
+    from .config import CaseError
+    from .initial_state import build_particles
+
+    try:
+        case = load_case(args.case, args.overrides)
+        ps = build_particles(case)
+    except CaseError as exc:
+        for problem in exc.problems:
+            print(f"isph check: {problem}", file=sys.stderr)
+        return EXIT_USAGE
+    print(f"{case.name}: ok - {ps.n_fluid} fluid, {ps.n_wall} wall and {ps.n_dummy} dummy particles, "
+          f"dx = {case.resolution.dx:g} m, h = {case.h:g} m, scheme {case.solver.scheme}, "
+          f"t_end = {case.time.t_end:g} s, {len(case.probes)} probes")
+    return 0
+
+
 # ---------------------------------------------------------------------------- entry point
 
 
@@ -197,6 +241,7 @@ def build_parser() -> argparse.ArgumentParser:
     sub.required = True
     _add_accuracy(sub)
     _add_bench(sub)
+    _add_cases(sub)
     return parser
 
 

@@ -1,0 +1,72 @@
+"""Built-in cases load, build, and `isph cases` / `isph check` report them or their problems."""
+
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from isph.cases import builtin_cases, load_case
+from isph.config import CaseError, schema_rows
+from isph.initial_state import build_particles
+
+
+@pytest.mark.parametrize("name", sorted(builtin_cases()))
+def test_every_builtin_case_builds(name):
+    ps = build_particles(load_case(name))
+    assert ps.n_fluid > 0 and ps.n_wall > 0 and ps.n_dummy > 0
+
+
+def test_dam_break_has_the_papers_particle_count_and_probe_names():
+    case = load_case("dam_break")
+    assert build_particles(case).n_fluid == 60 * 120
+    assert [p.name for p in case.probes] == ["front", "column", "P1", "P2"]
+
+
+def test_unknown_case_names_the_choices():
+    with pytest.raises(CaseError, match="neither a built-in case"):
+        load_case("no_such_case")
+
+
+def _isph(*argv):
+    return subprocess.run([sys.executable, "-m", "isph.cli", *argv], capture_output=True, text=True)
+
+
+def test_cases_command_lists_one_line_per_case():
+    out = _isph("cases")
+    assert out.returncode == 0
+    assert len(out.stdout.strip().splitlines()) == len(builtin_cases())
+
+
+def test_check_reports_every_problem_on_its_own_line_without_a_traceback(tmp_path):
+    bad = tmp_path / "bad.toml"
+    bad.write_text('name = "x"\n[resolution]\ndx = -0.01\nspeed = 3\n[time]\nt_end = 1.0\n')
+    out = _isph("check", str(bad))
+    assert out.returncode == 2 and "Traceback" not in out.stderr
+    lines = out.stderr.strip().splitlines()
+    assert any("resolution.dx" in line for line in lines)
+    assert any("resolution.speed: unknown key" in line for line in lines)
+    assert any("time.dt: required key is missing" in line for line in lines)
+
+
+def test_check_accepts_overrides():
+    out = _isph("check", "still_tank", "--set", "resolution.dx=0.02")
+    assert out.returncode == 0 and "1250 fluid" in out.stdout
+
+
+def test_docs_case_reference_lists_every_key():
+    text = (Path(__file__).parents[1] / "docs" / "cases.md").read_text()
+    for key, *_ in schema_rows():
+        assert f"`{key}`" in text, key
+
+
+def test_the_worked_example_in_the_docs_builds(tmp_path):
+    text = (Path(__file__).parents[1] / "docs" / "cases.md").read_text()
+    block = text.split("```toml\n", 1)[1].split("```", 1)[0]
+    path = tmp_path / "beach_tank.toml"
+    path.write_text(block)
+    from isph.config import load_case_file
+
+    case = load_case_file(path)
+    ps = build_particles(case)
+    assert ps.n_fluid > 0 and [p.name for p in case.probes] == ["G1", "P_slope"]
