@@ -205,6 +205,45 @@ def _add_cases(sub) -> None:
     p.set_defaults(func=_cmd_check)
 
 
+def _add_run(sub) -> None:
+    from .operators import SCHEMES
+
+    p = sub.add_parser(
+        "run", help="run a case",
+        description=("Run a built-in case or a case file. Writes DIR/case.toml (the resolved case), "
+                     "DIR/probes.csv, DIR/snapshots.pvd with DIR/snapshots/*.vtu, and DIR/summary.json."),
+    )
+    p.add_argument("case", metavar="CASE_OR_FILE", help="a built-in case name (see `isph cases`) or a TOML file")
+    p.add_argument("--out", type=_output_dir, required=True, help="run directory (created if missing)")
+    p.add_argument("--scheme", choices=list(SCHEMES), default=None, help="pressure-gradient scheme (overrides the case)")
+    p.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
+                   help="override a key of the case, e.g. --set time.t_end=0.5 (repeatable)")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.set_defaults(func=_cmd_run)
+
+
+def _cmd_run(args) -> int:
+    from .cases import load_case
+    from .config import CaseError
+    from .simulation import SimulationError, run_case
+
+    overrides = list(args.overrides) + ([f"solver.scheme={args.scheme}"] if args.scheme else [])
+    try:
+        case = load_case(args.case, overrides)
+        summary = run_case(case, args.out, progress=not args.quiet)
+    except CaseError as exc:
+        for problem in exc.problems:
+            print(f"isph run: {problem}", file=sys.stderr)
+        return EXIT_USAGE
+    except SimulationError as exc:
+        print(f"isph run: the run stopped: {exc}", file=sys.stderr)
+        return 1
+    print(f"isph run: {summary['steps']} steps to t = {summary['t_end']:.4g} s in {summary['wall_seconds']:.1f} s "
+          f"({summary['particle_steps_per_second']:.3g} particle-steps/s, PPE {summary['ppe_iterations_mean']:.1f} "
+          f"iterations on average); results in {args.out}")
+    return 0
+
+
 def _cmd_cases(args) -> int:
     from .cases import builtin_cases
 
@@ -242,6 +281,7 @@ def build_parser() -> argparse.ArgumentParser:
     _add_accuracy(sub)
     _add_bench(sub)
     _add_cases(sub)
+    _add_run(sub)
     return parser
 
 

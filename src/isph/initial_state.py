@@ -107,6 +107,12 @@ def build_particles(case: Case) -> ParticleSet:
     mass = case.physics.rho0 * dx * dx
     ps = ParticleSet.assemble(fluid_x, fluid_u, fluid_p, wall_x, wall_n, wall_id, dummy_x, owner,
                               mass, case.physics.rho0)
+    # boundary pressures start from the nearest fluid particle, extended hydrostatically
+    if ps.n_fluid and ps.n > ps.n_fluid:
+        _, near = cKDTree(fluid_x).query(ps.x[ps.boundary], k=1)
+        g = np.asarray(case.physics.gravity)
+        extension = case.physics.rho0 * ((ps.x[ps.boundary] - fluid_x[near]) @ g)
+        ps.p[ps.boundary] = np.maximum(fluid_p[near] + extension, 0.0)
     # the hydrostatic start has grad p = rho0 g (used by the surface-pressure extrapolation)
     hydro = np.concatenate([np.full(n, fl.hydrostatic) for fl, n in zip(case.fluid, _region_sizes(case))])
     ps.grad_p[:ps.n_fluid][hydro] = case.physics.rho0 * np.asarray(case.physics.gravity)

@@ -1,0 +1,64 @@
+"""Probes: pressure sensors, wave gauges, surge front, column height (METHOD.md 9).
+
+Each probe turns the particle set into one number in SI units; ``NaN`` means the probe
+saw no water (a dry gauge). A pressure sensor averages the wall particles within half its
+size of its centre, each carried from dx/2 behind the wall line to the line itself with
+the Neumann condition (16): p_line = p_w + (dx/2) rho0 n . g.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from .config import Case, Probe
+from .particles import ParticleSet
+
+
+class ProbeSet:
+    """The case's probes, evaluated together at a given state."""
+
+    def __init__(self, case: Case, ps: ParticleSet):
+        self.dx = case.resolution.dx
+        self.probes = list(case.probes)
+        self.names = [p.name for p in self.probes]
+        fluid_x = ps.x[:ps.n_fluid, 0]
+        self._origin = {}
+        for p in self.probes:
+            if p.kind == "surge_front" and p.x is None:
+                self._origin[p.name] = float(fluid_x.min() - 0.5 * self.dx) if p.direction > 0 else \
+                    float(fluid_x.max() + 0.5 * self.dx)
+        wall_x = ps.x[ps.wall]
+        # wall particles sit dx/2 behind the wall line: carry their pressure to the line with eq. (16)
+        g = np.asarray(case.physics.gravity)
+        self._to_line = 0.5 * self.dx * case.physics.rho0 * (ps.normal[ps.wall] @ g)
+        self._sensor_members = {}
+        for p in self.probes:
+            if p.kind == "pressure":
+                half = 0.5 * (p.size or 2.0 * self.dx)
+                d = np.hypot(wall_x[:, 0] - p.position[0], wall_x[:, 1] - p.position[1])
+                members = np.flatnonzero(d <= half + 0.5 * self.dx)
+                self._sensor_members[p.name] = members + ps.n_fluid
+
+    def sample(self, ps: ParticleSet) -> list[float]:
+        return [self._value(p, ps) for p in self.probes]
+
+    def _value(self, p: Probe, ps: ParticleSet) -> float:
+        fluid = ps.x[:ps.n_fluid]
+        if p.kind == "pressure":
+            members = self._sensor_members[p.name]
+            if not len(members):
+                return math.nan
+            return float((ps.p[members] + self._to_line[members - ps.n_fluid]).mean())
+        if p.kind in ("wave_gauge", "column_height"):
+            window = p.window or self.dx
+            near = np.abs(fluid[:, 0] - p.x) < window
+            if not near.any():
+                return math.nan
+            return float(fluid[near, 1].max() + 0.5 * self.dx - p.datum)
+        if p.kind == "surge_front":
+            origin = self._origin.get(p.name, p.x)
+            reach = (fluid[:, 0] - origin) * p.direction
+            return float(reach.max() + 0.5 * self.dx)
+        raise AssertionError(p.kind)

@@ -1,0 +1,68 @@
+"""`isph run` end to end on a coarse still tank: outputs, summary, probes, and a clean failure."""
+
+import csv
+import json
+import subprocess
+import sys
+
+import meshio
+import pytest
+
+COARSE = ["--set", "resolution.dx=0.025", "--set", "time.t_end=0.03", "--set", "output.snapshot_interval=0.01",
+          "--quiet"]
+
+
+def _isph(*argv):
+    return subprocess.run([sys.executable, "-m", "isph.cli", *argv], capture_output=True, text=True)
+
+
+@pytest.fixture(scope="module")
+def still_run(tmp_path_factory):
+    out = tmp_path_factory.mktemp("still")
+    proc = _isph("run", "still_tank", "--out", str(out), *COARSE)
+    assert proc.returncode == 0, proc.stderr
+    return out
+
+
+def test_run_writes_the_resolved_case_probes_snapshots_and_summary(still_run):
+    for name in ("case.toml", "probes.csv", "snapshots.pvd", "summary.json"):
+        assert (still_run / name).exists(), name
+    summary = json.loads((still_run / "summary.json").read_text())
+    for key in ("steps", "t_end", "wall_seconds", "n_particles", "n_fluid", "particle_steps_per_second",
+                "ppe_iterations_mean", "ppe_iterations_max", "scheme"):
+        assert key in summary
+    assert summary["status"] == "completed" and summary["steps"] == 30
+    assert summary["t_end"] == pytest.approx(0.03)
+    frames = sorted((still_run / "snapshots").glob("*.vtu"))
+    assert len(frames) == 4  # t = 0, 0.01, 0.02, 0.03
+    mesh = meshio.read(frames[-1])
+    assert {"p", "u", "rho", "kind", "free_surface"} <= set(mesh.point_data)
+    assert len(mesh.points) == summary["n_particles"]
+
+
+def test_bed_pressure_probe_reads_the_hydrostatic_pressure(still_run):
+    rows = list(csv.DictReader((still_run / "probes.csv").open()))
+    assert list(rows[0]) == ["t", "P_bed", "G_mid"]
+    last = rows[-1]
+    assert float(last["P_bed"]) == pytest.approx(1000 * 9.81 * 0.5, rel=0.01)
+    assert float(last["G_mid"]) == pytest.approx(0.5, abs=0.005)
+
+
+def test_resolved_case_reruns_as_is(still_run, tmp_path):
+    proc = _isph("check", str(still_run / "case.toml"))
+    assert proc.returncode == 0, proc.stderr
+
+
+def test_a_failed_solve_stops_the_run_with_a_message_and_keeps_the_last_good_state(tmp_path):
+    proc = _isph("run", "still_tank", "--out", str(tmp_path), *COARSE,
+                 "--set", "solver.ppe.max_iterations=1", "--set", "solver.ppe.rtol=1e-12")
+    assert proc.returncode == 1
+    assert "did not converge" in proc.stderr and "Traceback" not in proc.stderr
+    summary = json.loads((tmp_path / "summary.json").read_text())
+    assert summary["status"] == "failed" and summary["steps"] == 0
+    assert (tmp_path / "snapshots.pvd").exists()
+
+
+def test_bad_overrides_are_one_line_errors(tmp_path):
+    proc = _isph("run", "still_tank", "--out", str(tmp_path), "--set", "time.dt=-1", "--quiet")
+    assert proc.returncode == 2 and "time.dt: must be > 0" in proc.stderr and "Traceback" not in proc.stderr
