@@ -30,7 +30,7 @@ def dummy_layer_count(case: Case) -> int:
 def _fluid_particles(case: Case, errors: list[str]):
     dx = case.resolution.dx
     rho_g = case.physics.rho0 * math.hypot(*case.physics.gravity)
-    xs, us, ps = [], [], []
+    xs, us, ps, hydro = [], [], [], []
     for i, fl in enumerate(case.fluid):
         if fl.shape == "rectangle":
             x = fill_rectangle(fl.min, fl.max, dx)
@@ -51,16 +51,17 @@ def _fluid_particles(case: Case, errors: list[str]):
         xs.append(x)
         us.append(u)
         ps.append(p)
+        hydro.append(np.full(len(x), fl.hydrostatic))
     if not xs:
-        return np.empty((0, 2)), np.empty((0, 2)), np.empty(0)
-    return np.concatenate(xs), np.concatenate(us), np.concatenate(ps)
+        return np.empty((0, 2)), np.empty((0, 2)), np.empty(0), np.empty(0, dtype=bool)
+    return np.concatenate(xs), np.concatenate(us), np.concatenate(ps), np.concatenate(hydro)
 
 
 def build_particles(case: Case) -> ParticleSet:
     """Fluid regions on the lattice, walls with normals and dummy layers; checked for overlaps."""
     errors: list[str] = []
     dx = case.resolution.dx
-    fluid_x, fluid_u, fluid_p = _fluid_particles(case, errors)
+    fluid_x, fluid_u, fluid_p, hydro = _fluid_particles(case, errors)
     if len(fluid_x):
         close = cKDTree(fluid_x).query_pairs(0.5 * dx)
         if close:
@@ -114,15 +115,8 @@ def build_particles(case: Case) -> ParticleSet:
         extension = case.physics.rho0 * ((ps.x[ps.boundary] - fluid_x[near]) @ g)
         ps.p[ps.boundary] = np.maximum(fluid_p[near] + extension, 0.0)
     # the hydrostatic start has grad p = rho0 g (used by the surface-pressure extrapolation)
-    hydro = np.concatenate([np.full(n, fl.hydrostatic) for fl, n in zip(case.fluid, _region_sizes(case))])
     ps.grad_p[:ps.n_fluid][hydro] = case.physics.rho0 * np.asarray(case.physics.gravity)
     return ps
-
-
-def _region_sizes(case: Case) -> list[int]:
-    dx = case.resolution.dx
-    return [len(fill_rectangle(fl.min, fl.max, dx)) if fl.shape == "rectangle" else len(fill_polygon(
-        np.array(fl.points), dx)) for fl in case.fluid]
 
 
 def domain_bounds(fluid_x: np.ndarray, wall_x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
