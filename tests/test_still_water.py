@@ -104,3 +104,9 @@ def test_fluid_sliding_over_a_bed_keeps_its_pressure_with_free_slip_divergence()
 def test_wall_velocity_rule_in_the_divergence_inflates_the_bed_pressure_of_a_sliding_layer():
     # METHOD.md 5.4 rule 1 alone: the tangential velocity jump over the wall lattice is a PPE source
     assert _bed_pressure_ratio("wall") > 1.5
+
+
+def test_reusing_the_amg_hierarchy_gives_the_same_pressure():
+    fresh, _ = run(still_tank(ppe={"amg_reuse": 0}), 20)
+    kept, _ = run(still_tank(ppe={"amg_reuse": 10}), 20)
+    np.testing.assert_allclose(kept.p, fresh.p, rtol=1e-6, atol=1e-2)

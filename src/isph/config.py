@@ -87,6 +87,8 @@ class PPE:
     solver: str = _f("bicgstab", "str", "", "Krylov method (or 'direct' for SuperLU, small cases only)",
                      choices=("bicgstab", "gmres", "direct"))
     preconditioner: str = _f("amg", "str", "", "amg = pyamg smoothed aggregation; none", choices=("amg", "none"))
+    amg_reuse: int = _f(10, "int", "steps", "keep the AMG hierarchy for up to this many steps (rebuilt at once if "
+                        "it slows the solve); 0 = rebuild every step", lo=0, hi=1000)
     density_invariance: str = _f("interior", "str", "", "where the density-invariance source acts: interior = "
                                  "not where the free surface truncates the kernel support; everywhere",
                                  choices=("interior", "everywhere"))

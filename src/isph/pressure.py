@@ -131,9 +131,11 @@ class PressureSolver:
     """Assembles and solves the PPE of one step, keeping the previous pressure for warm starts."""
 
     def __init__(self, rtol: float = 1e-8, max_iterations: int = 200, method: str = "bicgstab",
-                 preconditioner: str = "amg", laplacian: str = "corrected"):
+                 preconditioner: str = "amg", laplacian: str = "corrected", reuse_steps: int = 10):
         self.laplacian = laplacian
         self.rtol = rtol
+        self.reuse_steps = reuse_steps
+        self._ml = None  # (hierarchy, size, age, iterations when fresh)
         self.max_iterations = max_iterations
         self.method = method
         self.preconditioner = preconditioner
@@ -182,12 +184,38 @@ class PressureSolver:
             t1 = time.perf_counter()
             res = float(np.linalg.norm(b - A @ x)) / bnorm
             return x, SolveReport(1, res, n, n_dirichlet, n_degenerate, t1 - t0, 0.0)
+        x, report = self._krylov(A, b, x0, bnorm, fresh=False)
+        if report is None:  # the kept hierarchy did not do: build a fresh one and try again
+            x, report = self._krylov(A, b, x0, bnorm, fresh=True)
+        setup, solve_s, its, res = report
+        report = SolveReport(its, res, n, n_dirichlet, n_degenerate, setup, solve_s)
+        if not np.isfinite(res) or res > 10.0 * self.rtol:
+            raise PressureSolveError(
+                f"pressure solve did not converge: relative residual {res:.2e} after {its} "
+                f"iterations (tolerance {self.rtol:.1e}, limit {self.max_iterations})"
+            )
+        return x, report
+
+    def _krylov(self, A, b, x0, bnorm, fresh: bool):
+        """One preconditioned Krylov solve. Returns (x, (setup_s, solve_s, iterations, residual)), or
+        (x, None) when a kept (not fresh) hierarchy failed or needed far more iterations than when new.
+
+        The AMG hierarchy of a previous step is a good preconditioner for the next matrix (same
+        size: Dirichlet rows stay in the system as scaled identity rows), so it is kept for up to
+        ``reuse_steps`` steps; building it is most of the cost of a solve.
+        """
+        t0 = time.perf_counter()
         M = None
         if self.preconditioner == "amg":
             import pyamg
 
-            ml = pyamg.smoothed_aggregation_solver(A, symmetry="nonsymmetric", max_coarse=500)
-            M = ml.aspreconditioner(cycle="V")
+            kept = self._ml
+            if fresh or kept is None or kept[1] != A.shape[0] or kept[2] >= self.reuse_steps:
+                ml = pyamg.smoothed_aggregation_solver(A, symmetry="nonsymmetric", max_coarse=500)
+                self._ml = kept = [ml, A.shape[0], 0, None]
+                fresh = True
+            kept[2] += 1
+            M = kept[0].aspreconditioner(cycle="V")
         t1 = time.perf_counter()
         iterations = [0]
 
@@ -201,10 +229,11 @@ class PressureSolver:
         x, info = krylov(A, b, **kwargs)
         t2 = time.perf_counter()
         res = float(np.linalg.norm(b - A @ x)) / bnorm
-        report = SolveReport(iterations[0], res, n, n_dirichlet, n_degenerate, t1 - t0, t2 - t1)
-        if info != 0 or not np.isfinite(res) or res > 10.0 * self.rtol:
-            raise PressureSolveError(
-                f"pressure solve did not converge: relative residual {res:.2e} after {iterations[0]} "
-                f"iterations (tolerance {self.rtol:.1e}, limit {self.max_iterations})"
-            )
-        return x, report
+        converged = info == 0 and np.isfinite(res) and res <= 10.0 * self.rtol
+        if self.preconditioner == "amg":
+            if fresh:
+                self._ml[3] = iterations[0]
+            elif not converged or iterations[0] > 2 * self._ml[3] + 5:
+                self._ml = None
+                return x, None
+        return x, (t1 - t0, t2 - t1, iterations[0], res)
