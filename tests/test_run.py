@@ -66,3 +66,16 @@ def test_a_failed_solve_stops_the_run_with_a_message_and_keeps_the_last_good_sta
 def test_bad_overrides_are_one_line_errors(tmp_path):
     proc = _isph("run", "still_tank", "--out", str(tmp_path), "--set", "time.dt=-1", "--quiet")
     assert proc.returncode == 2 and "time.dt: must be > 0" in proc.stderr and "Traceback" not in proc.stderr
+
+
+def test_plot_writes_probe_and_snapshot_figures(still_run):
+    proc = _isph("plot", str(still_run))
+    assert proc.returncode == 0, proc.stderr
+    pngs = sorted(p.name for p in (still_run / "plots").glob("*.png"))
+    assert "probes.png" in pngs and sum(n.startswith("snapshot_") for n in pngs) == 4
+    assert all((still_run / "plots" / n).stat().st_size > 5000 for n in pngs)
+
+
+def test_plot_refuses_a_directory_that_is_not_a_run(tmp_path):
+    proc = _isph("plot", str(tmp_path))
+    assert proc.returncode == 2 and "not a run directory" in proc.stderr and "Traceback" not in proc.stderr

@@ -244,6 +244,24 @@ def _cmd_run(args) -> int:
     return 0
 
 
+def _add_plot(sub) -> None:
+    p = sub.add_parser("plot", help="figures of a run directory (probe series, pressure snapshots)",
+                       description="Plot the probe time series and up to six pressure-coloured snapshots of a "
+                                   "run into RUN_DIR/plots.")
+    p.add_argument("run_dir", type=Path, metavar="RUN_DIR", help="a directory written by `isph run`")
+    p.set_defaults(func=_cmd_plot)
+
+
+def _cmd_plot(args) -> int:
+    from .plots import plot_run
+
+    if not (args.run_dir / "probes.csv").exists() or not (args.run_dir / "snapshots.pvd").exists():
+        raise UserError(f"{args.run_dir} is not a run directory (no probes.csv and snapshots.pvd)")
+    for path in plot_run(args.run_dir):
+        print(f"wrote {path}")
+    return 0
+
+
 def _cmd_cases(args) -> int:
     from .cases import builtin_cases
 
@@ -282,6 +300,7 @@ def build_parser() -> argparse.ArgumentParser:
     _add_bench(sub)
     _add_cases(sub)
     _add_run(sub)
+    _add_plot(sub)
     return parser
 
 

@@ -57,3 +57,73 @@ def plot_accuracy(records: Sequence[AccuracyRecord], path: Path, title: str = ""
     fig.savefig(path, dpi=120)
     plt.close(fig)
     return path
+
+
+def _read_probes(path: Path):
+    import csv
+
+    with path.open() as fh:
+        rows = list(csv.reader(fh))
+    header, body = rows[0], rows[1:]
+    import numpy as np
+
+    data = np.array([[float(v) for v in r] for r in body]) if body else np.zeros((0, len(header)))
+    return header, data
+
+
+def _read_pvd(path: Path) -> list[tuple[float, Path]]:
+    import xml.etree.ElementTree as ET
+
+    root = ET.parse(path).getroot()
+    return [(float(d.get("timestep")), path.parent / d.get("file")) for d in root.iter("DataSet")]
+
+
+def plot_run(run_dir: Path, max_snapshots: int = 6) -> list[Path]:
+    """Figures of a run directory: probe time series and pressure-coloured snapshots (paper Fig. 7 style).
+
+    Reads only the files a run wrote; writes into ``run_dir/plots``.
+    """
+    import meshio
+    import numpy as np
+
+    run_dir = Path(run_dir)
+    out = run_dir / "plots"
+    out.mkdir(exist_ok=True)
+    written = []
+    header, data = _read_probes(run_dir / "probes.csv")
+    if len(header) > 1:
+        fig, axes = plt.subplots(len(header) - 1, 1, figsize=(8, 2.4 * (len(header) - 1)), sharex=True, squeeze=False)
+        for k, name in enumerate(header[1:], start=1):
+            ax = axes[k - 1, 0]
+            ax.plot(data[:, 0], data[:, k], lw=1.2)
+            ax.set_ylabel(name)
+            ax.grid(alpha=0.3)
+        axes[-1, 0].set_xlabel("t (s)")
+        fig.tight_layout()
+        path = out / "probes.png"
+        fig.savefig(path, dpi=110)
+        plt.close(fig)
+        written.append(path)
+    frames = _read_pvd(run_dir / "snapshots.pvd")
+    if frames:
+        pick = sorted({int(round(i)) for i in np.linspace(0, len(frames) - 1, min(max_snapshots, len(frames)))})
+        meshes = [(frames[i][0], meshio.read(frames[i][1])) for i in pick]
+        p_max = max(float(np.max(m.point_data["p"][m.point_data["kind"] == 0], initial=0.0)) for _, m in meshes)
+        for t, mesh in meshes:
+            fluid = mesh.point_data["kind"] == 0
+            fig, ax = plt.subplots(figsize=(9, 4.5))
+            xy = mesh.points
+            ax.scatter(xy[~fluid, 0], xy[~fluid, 1], s=1, c="0.6")
+            sc = ax.scatter(xy[fluid, 0], xy[fluid, 1], s=2, c=mesh.point_data["p"][fluid], cmap="jet",
+                            vmin=0.0, vmax=max(p_max, 1.0))
+            fig.colorbar(sc, ax=ax, label="p (Pa)")
+            ax.set_aspect("equal")
+            ax.set_title(f"t = {t:.4g} s")
+            ax.set_xlabel("x (m)")
+            ax.set_ylabel("y (m)")
+            fig.tight_layout()
+            path = out / f"snapshot_t{t:.4f}.png"
+            fig.savefig(path, dpi=110)
+            plt.close(fig)
+            written.append(path)
+    return written
