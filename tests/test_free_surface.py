@@ -8,11 +8,16 @@ from isph.operators import Stencil
 from isph.stepping import Model
 
 
-def test_only_the_top_row_of_still_water_is_flagged():
+import pytest
+
+
+@pytest.mark.parametrize("detector", ["mpam", "density"])
+def test_only_the_top_row_of_still_water_is_flagged(detector):
     case = case_from_dict({
         "name": "s", "resolution": {"dx": 0.02}, "time": {"t_end": 1.0, "dt": 1e-3},
         "walls": [{"name": "tank", "points": [[0, 0.6], [0, 0], [0.6, 0], [0.6, 0.6]]}],
-        "fluid": [{"name": "water", "min": [0, 0], "max": [0.6, 0.4]}]})
+        "fluid": [{"name": "water", "min": [0, 0], "max": [0.6, 0.4]}],
+        "solver": {"free_surface": {"detector": detector}}})
     ps = build_particles(case)
     model = Model.from_case(case)
     st = Stencil.build(ps.x, ps.m / 1000.0, model.h)

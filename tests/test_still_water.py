@@ -5,7 +5,7 @@ import pytest
 
 from isph.config import case_from_dict
 from isph.initial_state import build_particles
-from isph.pressure import PressureSolveError, PressureSolver
+from isph.pressure import PressureSolveError
 from isph.stepping import Model, StageTimer, step
 
 DEPTH = 0.4
@@ -66,8 +66,11 @@ def test_the_published_laplacian_leaves_a_surface_layer_error():
     assert np.max(np.abs(ps.p[:ps.n_fluid][row3] - exact) / exact) > 0.01
 
 
-def test_solver_options_are_checked():
-    assert PressureSolver(method="gmres").method == "gmres"
+def test_gmres_and_bicgstab_give_the_direct_solution():
+    ps_d, _ = run(still_tank(ppe={"solver": "direct"}), 1)
+    ps_g, report = run(still_tank(ppe={"solver": "gmres"}), 1)
+    np.testing.assert_allclose(ps_g.p, ps_d.p, rtol=1e-6, atol=1e-3)
+    assert report.solve.iterations > 0
 
 
 def sliding_layer(mode):

@@ -42,6 +42,8 @@ class SurfaceReport:
 
     flags: np.ndarray
     ratio: np.ndarray  # lambda = n / n0
+    fx: np.ndarray  # kernel-weighted centroid offset (units of dx), pointing into the fluid
+    fy: np.ndarray
 
 
 class MPAMDetector:
@@ -56,7 +58,7 @@ class MPAMDetector:
         uncertain = (ratio >= self.beta1) & (ratio <= self.beta2)
         asymmetric = (np.maximum(np.abs(fx), np.abs(fy)) > self.a_f) | (div_r < self.d_c)
         flags = (ratio < self.beta1) | (uncertain & asymmetric) | (count < 3)
-        return SurfaceReport(flags, ratio)
+        return SurfaceReport(flags, ratio, fx, fy)
 
 
 class DensityDetector:
@@ -66,9 +68,9 @@ class DensityDetector:
         self.beta2 = beta2
 
     def detect(self, stencil: Stencil, n_fluid: int, n0: float, dx: float) -> SurfaceReport:
-        n_sum, _, _, _, count = surface_indicators(stencil, dx, n_fluid)
+        n_sum, fx, fy, _, count = surface_indicators(stencil, dx, n_fluid)
         ratio = n_sum / n0
-        return SurfaceReport((ratio < self.beta2) | (count < 3), ratio)
+        return SurfaceReport((ratio < self.beta2) | (count < 3), ratio, fx, fy)
 
 
 DETECTORS = {"mpam": MPAMDetector, "density": DensityDetector}
@@ -79,25 +81,24 @@ def make_detector(name: str, beta1: float, beta2: float, a_f: float, d_c: float)
     return DETECTORS[name](beta1=beta1, beta2=beta2, a_f=a_f, d_c=d_c)
 
 
-def surface_pressure(stencil: Stencil, flags: np.ndarray, grad_p: np.ndarray, dx: float, mode: str) -> np.ndarray:
-    """Dirichlet values for the surface particles ``flags`` (zero elsewhere).
+def surface_pressure(report: SurfaceReport, grad_p: np.ndarray, dx: float, mode: str) -> np.ndarray:
+    """Dirichlet values for the surface particles of ``report`` (zero elsewhere).
 
     ``zero``: p = 0 at the particle centres (the paper's condition). ``extrapolated``: the
     free surface is taken half a spacing outside the centre of a surface particle, along
-    the outward normal n = -F/|F| (F the kernel-weighted centroid offset over the
-    pressure ``stencil``, whose dry walls count as air), so
+    the outward normal n = -F/|F| (F the kernel-weighted centroid offset the detector
+    computed, over the pressure stencil, whose dry walls count as air), so
     p = max(0, -(dx/2) n . grad p) with grad p from the previous step. For still water this
     is rho0 g dx/2, the pressure at the centre of a top-row cell; in free fall it is 0.
     """
-    n_f = flags.shape[0]
-    out = np.zeros(n_f)
+    flags = report.flags
+    out = np.zeros(flags.shape[0])
     if mode == "zero" or not flags.any():
         return out
-    _, fx, fy, _, _ = surface_indicators(stencil, dx, n_f)
-    f = np.hypot(fx, fy)
+    f = np.hypot(report.fx, report.fy)
     ok = flags & (f > 1e-6)
-    nx = -fx[ok] / f[ok]
-    ny = -fy[ok] / f[ok]
+    nx = -report.fx[ok] / f[ok]
+    ny = -report.fy[ok] / f[ok]
     out[ok] = np.maximum(0.0, -0.5 * dx * (nx * grad_p[ok, 0] + ny * grad_p[ok, 1]))
     return out
 

@@ -155,7 +155,6 @@ def signed_distance_to_walls(x: np.ndarray, walls: list[tuple[np.ndarray, np.nda
             closest = a + t[:, None] * ab
             d = np.hypot(*(x - closest).T)
             side = (x - closest) @ normals[s]
-            # at the ends of a segment the side test uses the segment normal too
             closer = d < best - 1e-12
             best = np.where(closer, d, best)
             signed = np.where(closer, np.where(side >= 0.0, d, -d), signed)

@@ -80,9 +80,6 @@ class ParticleSet:
         """Wall and dummy particles."""
         return slice(self.n_fluid, self.n)
 
-    def copy(self) -> "ParticleSet":
-        return ParticleSet(**{k: (v.copy() if isinstance(v, np.ndarray) else v) for k, v in self.__dict__.items()})
-
     @classmethod
     def assemble(
         cls,

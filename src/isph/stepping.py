@@ -147,7 +147,7 @@ def step(ps: ParticleSet, model: Model, dt: float, timer: StageTimer) -> StepRep
     with timer("ppe_assembly"):
         dirichlet = np.concatenate([surface.flags, dry])
         p_dirichlet = np.zeros(nu_)
-        p_dirichlet[:nf] = surface_pressure(st_p, surface.flags, ps.grad_p[:nf], model.dx, model.surface_pressure)
+        p_dirichlet[:nf] = surface_pressure(surface, ps.grad_p[:nf], model.dx, model.surface_pressure)
         source = np.zeros(nu_)
         truncated = near_surface(st, surface.flags)
         source[:nf] = model.ppe_source(div_u, rho_star, dt, truncated)
