@@ -7,7 +7,7 @@ from pathlib import Path
 import pytest
 
 from isph.cases import builtin_cases, load_case
-from isph.config import CaseError, schema_rows
+from isph.config import CaseError, schema_markdown, schema_rows
 from isph.initial_state import build_particles
 
 
@@ -58,6 +58,12 @@ def test_docs_case_reference_lists_every_key():
     text = (Path(__file__).parents[1] / "docs" / "cases.md").read_text()
     for key, *_ in schema_rows():
         assert f"`{key}`" in text, key
+
+
+def test_docs_case_table_is_the_generated_one():
+    """docs/cases.md carries the table `python -m isph.config` prints (defaults and meanings in sync)."""
+    text = (Path(__file__).parents[1] / "docs" / "cases.md").read_text()
+    assert schema_markdown() in text
 
 
 def test_the_worked_example_in_the_docs_builds(tmp_path):

@@ -78,7 +78,8 @@ def sliding_layer(mode):
         "name": "slide", "resolution": {"dx": DX}, "time": {"t_end": 1.0, "dt": 2e-4},
         "walls": [{"name": "floor", "points": [[-0.5, 0.6], [-0.5, 0], [3.0, 0], [3.0, 0.6]]}],
         "fluid": [{"name": "layer", "min": [0, 0], "max": [1.0, 0.2], "velocity": [2.0, 0.0]}],
-        "solver": {"walls": {"divergence_velocity": mode}}})
+        # shifting off: this isolates the divergence rule (with shifting the ratio is 0.969)
+        "solver": {"walls": {"divergence_velocity": mode}, "shifting": {"enabled": False}}})
 
 
 def _bed_pressure_ratio(mode):

@@ -107,12 +107,18 @@ class FreeSurface:
                       lo=0.0, hi=1.5)
     a_f: float = _f(0.15, "float", "-", "centroid-offset threshold |F| of the uncertain band", lo=0.0)
     d_c: float = _f(1.5, "float", "-", "position-divergence threshold of the uncertain band", lo=0.0)
+    tension_passes: int = _f(2, "int", "", "active-set passes that release fluid next to the surface from "
+                             "negative pressure (p = 0 there, solve again); 0 = tension allowed", lo=0, hi=10)
     pressure: str = _f("extrapolated", "str", "", "Dirichlet value on surface particles: zero (the paper) or "
                        "extrapolated to the surface half a spacing outside them", choices=("extrapolated", "zero"))
 
 
 @dataclass(frozen=True)
 class WallRules:
+    pressure: str = _f("extrapolated", "str", "", "wall pressure rows: neumann = eq. (16) by an SFDI normal derivative "
+                       "(METHOD.md 5.4a); extrapolated = kernel average of the adjacent fluid pressure plus the "
+                       "hydrostatic and wall-acceleration term (Adami et al. 2012), solved in the same system",
+                       choices=("neumann", "extrapolated"))
     wet_fraction: float = _f(0.5, "float", "-", "a wall particle is wet (Neumann row) when the fluid fills this "
                              "fraction of the support it has on a submerged wall; else p = 0 and it is no "
                              "neighbour in the pressure operators", lo=0.0, hi=1.0)
@@ -125,9 +131,20 @@ class WallRules:
 
 @dataclass(frozen=True)
 class Shifting:
-    enabled: bool = _f(False, "bool", "", "particle shifting of Lind et al. (2012); the paper does not shift")
+    enabled: bool = _f(True, "bool", "", "particle shifting of Lind et al. (2012); the paper does not shift")
     coefficient: float = _f(2.0, "float", "-", "A in D = A h |u| dt", lo=0.0, hi=100.0)
     max_shift: float = _f(0.2, "float", "dx", "largest shift per step", lo=0.0, hi=1.0)
+    speed: str = _f("max", "str", "", "velocity in D: local = |u_i| (Lind et al. 2012); max = the largest fluid "
+                    "speed (Xu et al. 2009), which also shifts slow regions such as stagnation corners",
+                    choices=("local", "max"))
+
+
+@dataclass(frozen=True)
+class Collisions:
+    enabled: bool = _f(True, "bool", "", "collision rule for close approaching fluid pairs (Lee et al. 2011)")
+    distance: float = _f(0.8, "float", "dx", "pairs closer than this lose their approaching normal velocity",
+                         lo=0.0, hi=1.5, lo_open=True)
+    restitution: float = _f(0.2, "float", "-", "restitution coefficient e of the collision rule", lo=0.0, hi=1.0)
 
 
 @dataclass(frozen=True)
@@ -137,6 +154,7 @@ class Solver:
     free_surface: FreeSurface = field(default_factory=FreeSurface, metadata=dict(kind="section"))
     walls: WallRules = field(default_factory=WallRules, metadata=dict(kind="section"))
     shifting: Shifting = field(default_factory=Shifting, metadata=dict(kind="section"))
+    collisions: Collisions = field(default_factory=Collisions, metadata=dict(kind="section"))
 
 
 @dataclass(frozen=True)
@@ -313,7 +331,7 @@ def _build(cls, data: Any, prefix: str, errors: list[str]):
 
 _SECTION_TYPES = {"physics": Physics, "resolution": Resolution, "time": Time, "output": Output,
                   "solver": Solver, "ppe": PPE, "free_surface": FreeSurface, "walls": WallRules,
-                  "shifting": Shifting}
+                  "shifting": Shifting, "collisions": Collisions}
 
 
 def _validate(case: Case, errors: list[str]) -> None:
@@ -451,3 +469,35 @@ def schema_rows(cls=Case, prefix: str = ""):
             default = f.default if f.default is not dataclasses.MISSING else f.default_factory()
             default = "required" if default is REQUIRED else default
             yield key, kind, f.metadata.get("unit", ""), default, f.metadata.get("doc", "")
+
+
+_KIND_NAMES = {"str": "string", "float": "number", "int": "integer", "bool": "true/false", "vec2": "[x, y]",
+               "points": "[[x, y], ...]", "mat2": "[[a, b], [c, d]]"}
+
+
+def schema_markdown() -> str:
+    """The key table of docs/cases.md, generated from the schema (``python -m isph.config``)."""
+    lines = ["| key | type | unit | default | meaning |", "|---|---|---|---|---|"]
+    for key, kind, unit, default, doc in schema_rows():
+        optional = kind.endswith("?")
+        name = _KIND_NAMES.get(kind.rstrip("?"), kind) + (" (optional)" if optional else "")
+        if default == "required":
+            shown = "required"
+        elif default is None:
+            shown = "-"
+        else:
+            shown = f"`{_as_toml_text(default)}`"
+        lines.append(f"| `{key}` | {name} | {unit} | {shown} | {doc.replace('|', chr(92) + '|')} |")
+    return "\n".join(lines) + "\n"
+
+
+def _as_toml_text(value) -> str:
+    if value == "":
+        return '""'
+    if isinstance(value, tuple):
+        return "[" + ", ".join(_as_toml_text(v) for v in value) + "]"
+    return str(value)
+
+
+if __name__ == "__main__":
+    print(schema_markdown(), end="")

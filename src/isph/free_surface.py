@@ -81,7 +81,7 @@ def make_detector(name: str, beta1: float, beta2: float, a_f: float, d_c: float)
     return DETECTORS[name](beta1=beta1, beta2=beta2, a_f=a_f, d_c=d_c)
 
 
-def surface_pressure(report: SurfaceReport, grad_p: np.ndarray, dx: float, mode: str) -> np.ndarray:
+def surface_pressure(report: SurfaceReport, grad_p: np.ndarray, dx: float, mode: str, cap: float = np.inf) -> np.ndarray:
     """Dirichlet values for the surface particles of ``report`` (zero elsewhere).
 
     ``zero``: p = 0 at the particle centres (the paper's condition). ``extrapolated``: the
@@ -90,6 +90,8 @@ def surface_pressure(report: SurfaceReport, grad_p: np.ndarray, dx: float, mode:
     computed, over the pressure stencil, whose dry walls count as air), so
     p = max(0, -(dx/2) n . grad p) with grad p from the previous step. For still water this
     is rho0 g dx/2, the pressure at the centre of a top-row cell; in free fall it is 0.
+    The value is capped at ``cap`` (Pa; the solver passes rho0 |g| dx), so that a noisy gradient
+    of the previous step at a breaking surface cannot feed back into the next one.
     """
     flags = report.flags
     out = np.zeros(flags.shape[0])
@@ -99,7 +101,7 @@ def surface_pressure(report: SurfaceReport, grad_p: np.ndarray, dx: float, mode:
     ok = flags & (f > 1e-6)
     nx = -report.fx[ok] / f[ok]
     ny = -report.fy[ok] / f[ok]
-    out[ok] = np.maximum(0.0, -0.5 * dx * (nx * grad_p[ok, 0] + ny * grad_p[ok, 1]))
+    out[ok] = np.clip(-0.5 * dx * (nx * grad_p[ok, 0] + ny * grad_p[ok, 1]), 0.0, cap)
     return out
 
 

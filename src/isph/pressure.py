@@ -59,7 +59,7 @@ class SolveReport:
 @numba.njit(cache=True, parallel=True)
 def _assemble(offsets, indices, xij, yij, rij, w, dwdr, kind, owner, dirichlet, p_dirichlet, volume, eta2,
               source, normal, wall_rhs, dummy_offset, inv_h, dmin, n_unk, diag_dirichlet, corrected_rows,
-              is_dummy, gx_tmp, gy_tmp, data, cols, rhs, degenerate):
+              is_dummy, wall_extrapolated, wall_force, gx_tmp, gy_tmp, data, cols, rhs, degenerate):
     for i in numba.prange(n_unk):
         lo = offsets[i]
         hi = offsets[i + 1]
@@ -109,6 +109,33 @@ def _assemble(offsets, indices, xij, yij, rij, w, dwdr, kind, owner, dirichlet, 
                 data[k] = e
             data[diag_slot] += diag
             rhs[i] = bi
+        elif wall_extrapolated:  # wall row: p_i = sum_f W (p_f + f . r_if) / sum_f W (Adami et al. 2012)
+            sw = 0.0
+            for k in range(lo, hi):
+                if kind[indices[k]] == 0:
+                    sw += w[k]
+            if sw <= 0.0:
+                degenerate[i] = True
+                for k in range(lo, hi):
+                    cols[k] = i
+                    data[k] = 0.0
+                data[lo] = diag_dirichlet
+                rhs[i] = 0.0
+                continue
+            inv = diag_dirichlet / sw
+            fx = wall_force[i, 0]
+            fy = wall_force[i, 1]
+            b = 0.0
+            for k in range(lo, hi):
+                j = indices[k]
+                cols[k] = j if kind[j] != 2 else i
+                data[k] = 0.0
+                if kind[j] == 0:
+                    data[k] = -inv * w[k]
+                    b += inv * w[k] * (fx * xij[k] + fy * yij[k])
+                if j == i:
+                    data[k] = diag_dirichlet
+            rhs[i] = b
         else:  # wall row, eq. (16): the SFDI normal derivative over fluid and wall neighbours
             if not sfdi_row(i, lo, hi, indices, xij, yij, rij, w, dmin, gx_tmp, gy_tmp, is_dummy):
                 degenerate[i] = True
@@ -131,8 +158,10 @@ class PressureSolver:
     """Assembles and solves the PPE of one step, keeping the previous pressure for warm starts."""
 
     def __init__(self, rtol: float = 1e-8, max_iterations: int = 200, method: str = "bicgstab",
-                 preconditioner: str = "amg", laplacian: str = "corrected", reuse_steps: int = 10):
+                 preconditioner: str = "amg", laplacian: str = "corrected", reuse_steps: int = 10,
+                 wall_rows: str = "neumann"):
         self.laplacian = laplacian
+        self.wall_rows = wall_rows
         self.rtol = rtol
         self.reuse_steps = reuse_steps
         self._ml = None  # (hierarchy, size, age, iterations when fresh)
@@ -141,12 +170,15 @@ class PressureSolver:
         self.preconditioner = preconditioner
 
     def assemble(self, stencil: Stencil, kind, owner, dirichlet, p_dirichlet, source, normal, wall_rhs,
-                 dummy_offset, n_unknowns: int, near_surface=None):
+                 dummy_offset, n_unknowns: int, near_surface=None, wall_force=None):
         """Return (A, b, degenerate_walls).
 
         ``dirichlet`` and ``p_dirichlet`` (the imposed values), ``source`` and ``wall_rhs`` have
-        n_unknowns entries; ``dummy_offset`` (N,) holds c_d = p_d - p_w(d) for dummies.
+        n_unknowns entries; ``dummy_offset`` (N,) holds c_d = p_d - p_w(d) for dummies;
+        ``wall_force`` (n_unknowns, 2) holds rho0 (g - a_w) at wall rows (``wall_rows="extrapolated"``).
         """
+        if wall_force is None:
+            wall_force = np.zeros((n_unknowns, 2))
         nl = stencil.neighbours
         nnz = int(nl.offsets[n_unknowns])
         data = np.empty(nnz)
@@ -166,7 +198,8 @@ class PressureSolver:
         _assemble(nl.offsets, nl.indices, nl.xij, nl.yij, nl.rij, stencil.w, stencil.dwdr, kind, owner,
                   dirichlet, p_dirichlet, stencil.volume, ETA2_OVER_H2 * h * h, source, normal, wall_rhs,
                   dummy_offset, 1.0 / h, SFDI_MIN_DETERMINANT, n_unknowns, 1.0 / (h * h), corrected_rows,
-                  kind == _DUMMY, gx_tmp, gy_tmp, data, cols, rhs, degenerate)
+                  kind == _DUMMY, self.wall_rows == "extrapolated", wall_force, gx_tmp, gy_tmp, data, cols, rhs,
+                  degenerate)
         A = sp.csr_matrix((data, cols, nl.offsets[:n_unknowns + 1]), shape=(n_unknowns, n_unknowns))
         A.sum_duplicates()
         return A, rhs, degenerate

@@ -39,7 +39,8 @@ def _concentration_gradient(offsets, indices, xij, yij, rij, w, dwdr, volume, w_
 
 
 def shift_particles(stencil: Stencil, x: np.ndarray, u: np.ndarray, surface: np.ndarray, grad_op: GradientOperator,
-                    dt: float, dx: float, coefficient: float = 2.0, max_shift: float = 0.2) -> float:
+                    dt: float, dx: float, coefficient: float = 2.0, max_shift: float = 0.2,
+                    speed_scale: str = "local") -> float:
     """Shift the fluid particles (the first len(surface) rows of x and u) in place.
 
     ``surface`` flags the particles that shift only tangentially. Returns the largest
@@ -52,6 +53,8 @@ def shift_particles(stencil: Stencil, x: np.ndarray, u: np.ndarray, surface: np.
     _concentration_gradient(nl.offsets, nl.indices, nl.xij, nl.yij, nl.rij, stencil.w, stencil.dwdr,
                             stencil.volume, w_dx, nf, grad_c)
     speed = np.sqrt((u[:nf] ** 2).sum(axis=1))
+    if speed_scale == "max" and nf:  # Xu et al. (2009): one diffusion coefficient, from the largest speed
+        speed = np.full(nf, speed.max())
     dr = -(coefficient * stencil.h * dt) * speed[:, None] * grad_c
     if surface.any():
         g = grad_c[surface]

@@ -18,6 +18,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from .collisions import collide
 from .free_surface import make_detector, near_surface, reference_number_density, surface_pressure
 from .kernels import Kernel, get_kernel
 from .operators import GradientScheme, Stencil, get_scheme
@@ -65,9 +66,15 @@ class Model:
     wet_fraction: float = 0.5
     wall_clearance: float = 0.25
     divergence_velocity: str = "free_slip"
+    wall_pressure: str = "neumann"
     shifting: bool = False
     shifting_coefficient: float = 2.0
     max_shift: float = 0.2
+    shifting_speed: str = "local"
+    collisions: bool = False
+    tension_passes: int = 0
+    collision_distance: float = 0.8
+    restitution: float = 0.2
     n0: float = field(init=False)
     rho_ref: float = field(init=False)
     wall_fluid_reference: float = field(init=False)
@@ -87,12 +94,14 @@ class Model:
             dx=res.dx, h=res.dx * res.h_over_dx, kernel=get_kernel(res.kernel), scheme=get_scheme(sol.scheme),
             detector=make_detector(fs.detector, fs.beta1, fs.beta2, fs.a_f, fs.d_c),
             pressure=PressureSolver(ppe.rtol, ppe.max_iterations, ppe.solver, ppe.preconditioner, ppe.laplacian,
-                                    ppe.amg_reuse),
+                                    ppe.amg_reuse, sol.walls.pressure),
             alpha=ppe.alpha, blend=ppe.blend, surface_pressure=fs.pressure,
             density_invariance=ppe.density_invariance, wet_fraction=sol.walls.wet_fraction,
-            wall_clearance=sol.walls.clearance, divergence_velocity=sol.walls.divergence_velocity,
+            wall_clearance=sol.walls.clearance, wall_pressure=sol.walls.pressure, divergence_velocity=sol.walls.divergence_velocity,
             shifting=sol.shifting.enabled,
             shifting_coefficient=sol.shifting.coefficient, max_shift=sol.shifting.max_shift,
+            shifting_speed=sol.shifting.speed, collisions=sol.collisions.enabled,
+            collision_distance=sol.collisions.distance, tension_passes=fs.tension_passes, restitution=sol.collisions.restitution,
         )
 
     def ppe_source(self, div_u: np.ndarray, rho_star: np.ndarray, dt: float, truncated: np.ndarray) -> np.ndarray:
@@ -139,26 +148,46 @@ def step(ps: ParticleSet, model: Model, dt: float, timer: StageTimer) -> StepRep
         rho_star = kernel_sum(st, ps.m, nf)
         dry = dry_walls(st, ps, model.wall_fluid_reference, model.wet_fraction)
         u_div = divergence_velocity(st, ps, u_star, model.gravity, dt, model.divergence_velocity, dry)
-        div_u = divergence(st, u_div, nf)
+        # dry walls count as air: no neighbours in the divergence (a surge running over a dry,
+        # resting bed would otherwise read the bed as a velocity jump), nor for the detector
+        # (the toe of a surge over a dry bed is a surface particle)
+        st_dry = pressure_stencil(st, ps, dry)
+        div_u = divergence(st_dry, u_div, nf)
     with timer("free_surface"):
-        # dry walls count as air: the toe of a surge over a dry bed is a surface particle
-        st_p = pressure_stencil(st, ps, dry)
-        surface = model.detector.detect(st_p, nf, model.n0, model.dx)
+        surface = model.detector.detect(st_dry, nf, model.n0, model.dx)
+        st_p = st_dry
     with timer("ppe_assembly"):
         dirichlet = np.concatenate([surface.flags, dry])
         p_dirichlet = np.zeros(nu_)
-        p_dirichlet[:nf] = surface_pressure(surface, ps.grad_p[:nf], model.dx, model.surface_pressure)
+        p_dirichlet[:nf] = surface_pressure(surface, ps.grad_p[:nf], model.dx, model.surface_pressure,
+                                              model.rho0 * float(np.linalg.norm(model.gravity)) * model.dx)
         source = np.zeros(nu_)
         truncated = near_surface(st, surface.flags)
         source[:nf] = model.ppe_source(div_u, rho_star, dt, truncated)
         wall_rhs = np.zeros(nu_)
         wall_rhs[nf:] = wall_neumann_rhs(ps, model.gravity, model.rho0)
         offset = dummy_pressure_offset(ps, model.gravity, model.rho0)
+        wall_force = np.zeros((nu_, 2))
+        wall_force[nf:] = model.rho0 * (model.gravity[None, :] - ps.a_wall[ps.wall])
         A, b, degenerate = model.pressure.assemble(st_p, ps.kind, ps.owner, dirichlet, p_dirichlet, source,
-                                                   ps.normal, wall_rhs, offset, nu_, truncated)
+                                                   ps.normal, wall_rhs, offset, nu_, truncated, wall_force)
     with timer("ppe_solve"):
         n_dir = int(np.count_nonzero(dirichlet | degenerate))
         p_unk, report = model.pressure.solve(A, b, ps.p[:nu_], n_dir, int(np.count_nonzero(degenerate)))
+    for _ in range(model.tension_passes):
+        # no tension next to the surface: fluid there that the solve put under negative pressure
+        # is released to p = 0 (an active-set step of the unilateral condition p >= 0)
+        released = truncated & ~dirichlet[:nf] & (p_unk[:nf] < 0.0)
+        if not released.any():
+            break
+        with timer("ppe_assembly"):
+            dirichlet[:nf] |= released
+            p_dirichlet[:nf][released] = 0.0
+            A, b, degenerate = model.pressure.assemble(st_p, ps.kind, ps.owner, dirichlet, p_dirichlet, source,
+                                                       ps.normal, wall_rhs, offset, nu_, truncated, wall_force)
+        with timer("ppe_solve"):
+            n_dir = int(np.count_nonzero(dirichlet | degenerate))
+            p_unk, report = model.pressure.solve(A, b, p_unk, n_dir, int(np.count_nonzero(degenerate)))
     with timer("operators"):
         p = np.empty(ps.n)
         p[:nu_] = p_unk
@@ -166,11 +195,13 @@ def step(ps: ParticleSet, model: Model, dt: float, timer: StageTimer) -> StepRep
         grad = model.scheme.prepare(st_p, nf)
         grad_p = grad.gradient(p)
         u_new = u_star[:nf] - (dt / model.rho0) * grad_p
+        if model.collisions:
+            collide(st_p, u_new, nf, model.dx, model.collision_distance, model.restitution)
         ps.x[:nf] += 0.5 * (u_n + u_new) * dt
         ps.u[:nf] = u_new
         if model.shifting:
             shift_particles(st, ps.x, ps.u, surface.flags, grad, dt, model.dx, model.shifting_coefficient,
-                            model.max_shift)
+                            model.max_shift, model.shifting_speed)
         n_guarded = keep_off_walls(st, ps, model.dx, model.wall_clearance * model.dx)
         ps.p[:] = p
         ps.rho[:nf] = rho_star
