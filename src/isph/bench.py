@@ -98,3 +98,89 @@ def format_records(records: Sequence[BenchRecord]) -> str:
 
 def records_as_dicts(records: Sequence[BenchRecord]) -> list[dict]:
     return [asdict(r) for r in records]
+
+
+@dataclass(frozen=True)
+class SolverBenchRecord:
+    """Cost of whole projection steps (stepping.step) on a case."""
+
+    case: str
+    n_particles: int
+    n_fluid: int
+    steps: int
+    seconds_per_step: float
+    particle_steps_per_second: float
+    ppe_iterations_mean: float
+    stage_seconds_per_step: dict
+
+
+def _still_tank_for(n_target: int):
+    """The built-in still tank (1.0 m x 0.5 m) with dx chosen for about n_target particles of all kinds."""
+    from .cases import load_case
+
+    # fluid 2:1 and about 3 dummy layers plus a wall layer around three sides
+    dx = 1.0
+    for _ in range(40):
+        n_fluid = (1.0 / dx) * (0.5 / dx)
+        n_all = n_fluid + 4 * (1.0 / dx + 2 * 0.8 / dx)
+        dx *= math.sqrt(n_all / n_target)
+    return load_case("still_tank", [f"resolution.dx={dx:.6g}"])
+
+
+def bench_solver_case(case, steps: int, warmup: int = 3, label: str | None = None) -> SolverBenchRecord:
+    """Time ``steps`` projection steps of ``case`` from its initial state, after ``warmup`` steps
+    (Numba compilation, first AMG hierarchy). The time step is the case's dt."""
+    from .initial_state import build_particles
+    from .stepping import Model, StageTimer, step
+
+    ps = build_particles(case)
+    model = Model.from_case(case)
+    dt = case.time.dt
+    warm = StageTimer()
+    for _ in range(warmup):
+        step(ps, model, dt, warm)
+    timer = StageTimer()
+    iterations = []
+    t0 = time.perf_counter()
+    for _ in range(steps):
+        iterations.append(step(ps, model, dt, timer).solve.iterations)
+    wall = time.perf_counter() - t0
+    return SolverBenchRecord(
+        label or case.name, ps.n, ps.n_fluid, steps, wall / steps, ps.n * steps / wall, float(np.mean(iterations)),
+        {k: v / steps for k, v in sorted(timer.seconds.items())})
+
+
+def bench_solver(targets: Sequence[str] = ("dam_break", "still_tank"), steps: int = 50,
+                 still_sizes: Sequence[int] = (1_000, 10_000, 100_000, 1_000_000), progress=print):
+    """The solver benchmark of issue 3: the dam break at the paper's resolution (60 x 120 fluid) and at
+    about 30,000 fluid particles (120 x 240), and the still tank from 1e3 to 1e6 particles."""
+    from .cases import load_case
+
+    out = []
+    if "dam_break" in targets:
+        for dx, label in ((0.5 / 60, "dam_break 60x120"), (0.5 / 120, "dam_break 120x240")):
+            case = load_case("dam_break", [f"resolution.dx={dx!r}"])
+            out.append(bench_solver_case(case, steps, label=label))
+            progress(format_solver_records(out[-1:], header=False))
+    if "still_tank" in targets:
+        for n in still_sizes:
+            case = _still_tank_for(n)
+            k = max(3, min(steps, int(steps * 1e5 / n)))
+            out.append(bench_solver_case(case, k, label=f"still_tank ~{n:.0e}"))
+            progress(format_solver_records(out[-1:], header=False))
+    return out
+
+
+_STAGES = ("neighbours", "operators", "free_surface", "ppe_assembly", "ppe_solve")
+
+
+def format_solver_records(records: Sequence[SolverBenchRecord], header: bool = True) -> str:
+    lines = []
+    if header:
+        lines.append(f"{'case':20s} {'N':>8s} {'fluid':>8s} {'steps':>5s} {'s/step':>8s} {'p-steps/s':>10s} "
+                     f"{'PPE it':>6s}  " + " ".join(f"{s:>12s}" for s in _STAGES))
+    for r in records:
+        split = " ".join(f"{r.stage_seconds_per_step.get(s, 0.0) / r.seconds_per_step * 100:11.0f}%" for s in _STAGES)
+        lines.append(f"{r.case:20s} {r.n_particles:8d} {r.n_fluid:8d} {r.steps:5d} {r.seconds_per_step:8.4f} "
+                     f"{r.particle_steps_per_second:10.3g} {r.ppe_iterations_mean:6.1f}  {split}")
+    return "\n".join(lines)

@@ -150,17 +150,23 @@ def _cmd_accuracy(args) -> int:
 def _add_bench(sub) -> None:
     p = sub.add_parser(
         "bench",
-        help="time the building blocks (neighbour search, gradient schemes)",
+        help="time the building blocks (neighbour search, gradient schemes) and the solver",
         description=(
             "Best-of-repeats wall times of the real code paths after a warm-up call: the neighbour "
             "search on uniformly random particles in the unit square (h = 1.3 dx), and prepare/apply "
-            "of every gradient scheme on scrambled-Halton nodes. Prints a table; --out also writes bench.json."
+            "of every gradient scheme on scrambled-Halton nodes. `solver` times whole projection steps "
+            "(particle-steps per second, time per stage, PPE iterations) on the dam break at 60 x 120 and "
+            "120 x 240 fluid particles and on the still tank from 1e3 to 1e6 particles. Prints a table; "
+            "--out also writes bench.json."
         ),
     )
-    p.add_argument("targets", nargs="*", type=_choice("neighbours", "gradients"), metavar="TARGET",
-                   help="what to time: neighbours, gradients (default: both)")
+    p.add_argument("targets", nargs="*", type=_choice("neighbours", "gradients", "solver"), metavar="TARGET",
+                   help="what to time: neighbours, gradients, solver (default: neighbours and gradients)")
+    p.add_argument("--steps", type=_int_at_least(1), default=50,
+                   help="solver: projection steps timed per case (fewer for the largest still tanks; default 50)")
     p.add_argument("--n", type=_int_at_least(16), nargs="+", default=None, metavar="N",
-                   help="particle counts (default: 1e4 1e5 1e6 for neighbours, 1e4 1e5 4e5 for gradients)")
+                   help="particle counts (default: 1e4 1e5 1e6 for neighbours, 1e4 1e5 4e5 for gradients, "
+                        "1e3 1e4 1e5 1e6 for the solver's still tank)")
     p.add_argument("--repeats", type=_int_at_least(1), default=3, help="repetitions; the best is kept (default 3)")
     p.add_argument("--out", type=_output_dir, default=None, help="directory for bench.json (optional)")
     p.set_defaults(func=_cmd_bench)
@@ -169,7 +175,12 @@ def _add_bench(sub) -> None:
 def _cmd_bench(args) -> int:
     import json
 
-    from .bench import bench_gradients, bench_neighbours, environment, format_records, records_as_dicts
+    from dataclasses import asdict
+
+    from .bench import (
+        bench_gradients, bench_neighbours, bench_solver, environment, format_records, format_solver_records,
+        records_as_dicts,
+    )
 
     targets = args.targets or ["neighbours", "gradients"]
     print(f"isph bench: {environment()}")
@@ -178,11 +189,18 @@ def _cmd_bench(args) -> int:
         records += bench_neighbours(args.n or [10_000, 100_000, 1_000_000], repeats=args.repeats)
     if "gradients" in targets:
         records += bench_gradients(args.n or [10_000, 100_000, 400_000], repeats=args.repeats)
-    print(format_records(records))
+    if records:
+        print(format_records(records))
+    solver = []
+    if "solver" in targets:
+        print(format_solver_records([]))
+        sizes = args.n or [1_000, 10_000, 100_000, 1_000_000]
+        solver = bench_solver(steps=args.steps, still_sizes=sizes, progress=print)
     if args.out is not None:
         args.out.mkdir(parents=True, exist_ok=True)
         path = args.out / "bench.json"
-        path.write_text(json.dumps({"environment": environment(), "records": records_as_dicts(records)}, indent=1))
+        path.write_text(json.dumps({"environment": environment(), "records": records_as_dicts(records),
+                                    "solver": [asdict(r) for r in solver]}, indent=1))
         print(f"wrote {path}")
     return 0
 
@@ -262,6 +280,61 @@ def _cmd_plot(args) -> int:
     return 0
 
 
+def _add_validate(sub) -> None:
+    from .operators import SCHEMES
+    from .validation import VALIDATED
+
+    p = sub.add_parser(
+        "validate", help="run a built-in case and compare it with its reference",
+        description=("Run still_tank or dam_break into DIR (as `isph run` does), compare it with its reference "
+                     "(hydrostatics and rest; Martin & Moyce 1952), print every check, write DIR/validation.json "
+                     "and the plots, and exit 1 if a tolerance is missed."),
+    )
+    p.add_argument("case", choices=list(VALIDATED), metavar="CASE", help=f"one of {', '.join(VALIDATED)}")
+    p.add_argument("--out", type=_output_dir, required=True, help="run directory (created if missing)")
+    p.add_argument("--scheme", choices=list(SCHEMES), default=None, help="pressure-gradient scheme")
+    p.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
+                   help="override a key of the case (repeatable)")
+    p.add_argument("--check-only", action="store_true",
+                   help="do not run: compare the run already in DIR (written by `isph run` or `isph validate`)")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.set_defaults(func=_cmd_validate)
+
+
+def _cmd_validate(args) -> int:
+    from .cases import load_case
+    from .config import CaseError, load_case_file
+    from .plots import plot_run
+    from .simulation import SimulationError, run_case
+    from .validation import format_checks, validate_run
+
+    overrides = list(args.overrides) + ([f"solver.scheme={args.scheme}"] if args.scheme else [])
+    status = 0
+    try:
+        if args.check_only:
+            if not (args.out / "case.toml").exists():
+                raise UserError(f"{args.out} holds no run (no case.toml); run without --check-only first")
+            case = load_case_file(args.out / "case.toml")
+        else:
+            case = load_case(args.case, overrides)
+            try:
+                run_case(case, args.out, progress=not args.quiet)
+            except SimulationError as exc:
+                print(f"isph validate: the run stopped: {exc}; comparing what it reached", file=sys.stderr)
+                status = 1
+    except CaseError as exc:
+        for problem in exc.problems:
+            print(f"isph validate: {problem}", file=sys.stderr)
+        return EXIT_USAGE
+    checks = validate_run(args.case, case, args.out)
+    plot_run(args.out)
+    passed = all(c.passed for c in checks)
+    print(f"isph validate {args.case} ({case.solver.scheme}): {'passed' if passed else 'FAILED'}")
+    print(format_checks(checks))
+    print(f"details in {args.out / 'validation.json'}, figures in {args.out / 'plots'}")
+    return status or (0 if passed else 1)
+
+
 def _cmd_cases(args) -> int:
     from .cases import builtin_cases
 
@@ -301,6 +374,7 @@ def build_parser() -> argparse.ArgumentParser:
     _add_cases(sub)
     _add_run(sub)
     _add_plot(sub)
+    _add_validate(sub)
     return parser
 
 

@@ -137,6 +137,8 @@ class Shifting:
     speed: str = _f("max", "str", "", "velocity in D: local = |u_i| (Lind et al. 2012); max = the largest fluid "
                     "speed (Xu et al. 2009), which also shifts slow regions such as stagnation corners",
                     choices=("local", "max"))
+    velocity_correction: bool = _f(False, "bool", "", "also correct the velocity to the shifted position, "
+                                   "u += dr . grad u (Lind et al. 2012)")
 
 
 @dataclass(frozen=True)

@@ -81,7 +81,8 @@ def make_detector(name: str, beta1: float, beta2: float, a_f: float, d_c: float)
     return DETECTORS[name](beta1=beta1, beta2=beta2, a_f=a_f, d_c=d_c)
 
 
-def surface_pressure(report: SurfaceReport, grad_p: np.ndarray, dx: float, mode: str, cap: float = np.inf) -> np.ndarray:
+def surface_pressure(report: SurfaceReport, grad_p: np.ndarray, dx: float, mode: str,
+                     cap: float = np.inf) -> np.ndarray:
     """Dirichlet values for the surface particles of ``report`` (zero elsewhere).
 
     ``zero``: p = 0 at the particle centres (the paper's condition). ``extrapolated``: the

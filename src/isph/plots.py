@@ -104,6 +104,11 @@ def plot_run(run_dir: Path, max_snapshots: int = 6) -> list[Path]:
         fig.savefig(path, dpi=110)
         plt.close(fig)
         written.append(path)
+    if ("front" in header or "column" in header) and (run_dir / "case.toml").exists():
+        from .config import load_case_file
+
+        written.append(plot_martin_moyce([(run_dir.name, load_case_file(run_dir / "case.toml"), header, data)],
+                                         out / "martin_moyce.png"))
     frames = _read_pvd(run_dir / "snapshots.pvd")
     if frames:
         pick = sorted({int(round(i)) for i in np.linspace(0, len(frames) - 1, min(max_snapshots, len(frames)))})
@@ -127,3 +132,47 @@ def plot_run(run_dir: Path, max_snapshots: int = 6) -> list[Path]:
             plt.close(fig)
             written.append(path)
     return written
+
+
+def plot_martin_moyce(runs, path: Path) -> Path:
+    """Paper Fig. 5: surge front Z/L against T = t sqrt(2g/L) and column height H/H0 against
+    tau = t sqrt(g/L), over Martin & Moyce (1952) Tables 2 and 6.
+
+    ``runs``: (label, case, probe header, probe data) for each run to draw.
+    """
+    import numpy as np
+
+    from .reference import martin_moyce_column, martin_moyce_front
+    from .validation import column_geometry
+
+    fig, (a, b) = plt.subplots(1, 2, figsize=(11, 4.3))
+    T, Z = martin_moyce_front()
+    a.plot(T, Z, "ks", mfc="none", label="Martin & Moyce 1952, Table 2")
+    tau, H = martin_moyce_column()
+    b.plot(tau, H, "ks", mfc="none", label="Martin & Moyce 1952, Table 6")
+    for label, case, header, data in runs:
+        _, L, H0 = column_geometry(case)
+        g = float(np.linalg.norm(case.physics.gravity))
+        t = data[:, 0]
+        style = _STYLE.get(case.solver.scheme, {})
+        color = style.get("color")
+        if "front" in header:
+            a.plot(t * np.sqrt(2 * g / L), data[:, header.index("front")] / L, color=color, lw=1.4, label=label)
+        if "column" in header:
+            b.plot(t * np.sqrt(g / L), data[:, header.index("column")] / H0, color=color, lw=1.4, label=label)
+    a.set_xlim(0, 3.6)
+    a.set_ylim(1, 4.5)
+    a.set_xlabel("T = t sqrt(2g/L)")
+    a.set_ylabel("Z = front / L")
+    b.set_xlim(0, 7.8)
+    b.set_ylim(0, 1.05)
+    b.set_xlabel("tau = t sqrt(g/L)")
+    b.set_ylabel("H / H0 (column at the wall)")
+    for ax in (a, b):
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=8)
+    fig.tight_layout()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+    return path

@@ -8,8 +8,10 @@ Fluid particles are moved down the gradient of the particle concentration,
 which keeps the distribution near-uniform where a Lagrangian ISPH flow stretches it
 (the toe of a dam break). At the free surface only the tangential part is kept,
 dr <- (I - n n) dr with n = -grad C / |grad C|, so the surface does not diffuse. The
-shift is capped at ``max_shift`` dx. Velocities are corrected to first order,
-u_i <- u_i + dr_i . grad u_i. The paper does not shift; it is off unless a case asks.
+shift is capped at ``max_shift`` dx. With ``correct_velocity`` the velocities are corrected to
+first order, u_i <- u_i + dr_i . grad u_i (Lind et al.); the solver leaves this off by default:
+with every particle shifted (speed scale "max"), the velocity gradient at a breaking front is
+noisy enough that the correction injects energy (docs/solver-notes.md). The paper does not shift.
 """
 
 from __future__ import annotations
@@ -40,7 +42,7 @@ def _concentration_gradient(offsets, indices, xij, yij, rij, w, dwdr, volume, w_
 
 def shift_particles(stencil: Stencil, x: np.ndarray, u: np.ndarray, surface: np.ndarray, grad_op: GradientOperator,
                     dt: float, dx: float, coefficient: float = 2.0, max_shift: float = 0.2,
-                    speed_scale: str = "local") -> float:
+                    speed_scale: str = "local", correct_velocity: bool = True) -> float:
     """Shift the fluid particles (the first len(surface) rows of x and u) in place.
 
     ``surface`` flags the particles that shift only tangentially. Returns the largest
@@ -67,6 +69,9 @@ def shift_particles(stencil: Stencil, x: np.ndarray, u: np.ndarray, surface: np.
     too_far = length > cap
     dr[too_far] *= (cap / length[too_far])[:, None]
     # first-order correction of the velocity to the new position
+    if not correct_velocity:
+        x[:nf] += dr
+        return float(length.max() / dx) if nf else 0.0
     gux = grad_op.gradient(u[:, 0])
     guy = grad_op.gradient(u[:, 1])
     u[:nf, 0] += dr[:, 0] * gux[:, 0] + dr[:, 1] * gux[:, 1]

@@ -27,7 +27,8 @@ from .particles import ParticleSet
 from .pressure import PressureSolver, SolveReport
 from .shifting import shift_particles
 from .walls import (
-    divergence_velocity, dry_walls, dummy_pressure_offset, fill_dummy_pressure, keep_off_walls, pressure_stencil, wall_fluid_reference, wall_neumann_rhs,
+    divergence_velocity, dry_walls, dummy_pressure_offset, fill_dummy_pressure, keep_off_walls, pressure_stencil,
+    wall_fluid_reference, wall_neumann_rhs,
 )
 
 
@@ -71,6 +72,7 @@ class Model:
     shifting_coefficient: float = 2.0
     max_shift: float = 0.2
     shifting_speed: str = "local"
+    shifting_velocity_correction: bool = False
     collisions: bool = False
     tension_passes: int = 0
     collision_distance: float = 0.8
@@ -97,11 +99,14 @@ class Model:
                                     ppe.amg_reuse, sol.walls.pressure),
             alpha=ppe.alpha, blend=ppe.blend, surface_pressure=fs.pressure,
             density_invariance=ppe.density_invariance, wet_fraction=sol.walls.wet_fraction,
-            wall_clearance=sol.walls.clearance, wall_pressure=sol.walls.pressure, divergence_velocity=sol.walls.divergence_velocity,
+            wall_clearance=sol.walls.clearance, wall_pressure=sol.walls.pressure,
+            divergence_velocity=sol.walls.divergence_velocity,
             shifting=sol.shifting.enabled,
             shifting_coefficient=sol.shifting.coefficient, max_shift=sol.shifting.max_shift,
-            shifting_speed=sol.shifting.speed, collisions=sol.collisions.enabled,
-            collision_distance=sol.collisions.distance, tension_passes=fs.tension_passes, restitution=sol.collisions.restitution,
+            shifting_speed=sol.shifting.speed, shifting_velocity_correction=sol.shifting.velocity_correction,
+            collisions=sol.collisions.enabled,
+            collision_distance=sol.collisions.distance, tension_passes=fs.tension_passes,
+            restitution=sol.collisions.restitution,
         )
 
     def ppe_source(self, div_u: np.ndarray, rho_star: np.ndarray, dt: float, truncated: np.ndarray) -> np.ndarray:
@@ -201,7 +206,7 @@ def step(ps: ParticleSet, model: Model, dt: float, timer: StageTimer) -> StepRep
         ps.u[:nf] = u_new
         if model.shifting:
             shift_particles(st, ps.x, ps.u, surface.flags, grad, dt, model.dx, model.shifting_coefficient,
-                            model.max_shift, model.shifting_speed)
+                            model.max_shift, model.shifting_speed, model.shifting_velocity_correction)
         n_guarded = keep_off_walls(st, ps, model.dx, model.wall_clearance * model.dx)
         ps.p[:] = p
         ps.rho[:nf] = rho_star
