@@ -3,9 +3,11 @@ PYTHON ?= python3
 VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
-RUN_DIR ?= runs/accuracy
+RUN_DIR ?= runs/dam_break
+# the dam break of the paper's section 5.1 at half its resolution (30 x 60 fluid particles): about a minute
+RUN_SET ?= --set resolution.dx=0.016666666666666666
 
-.PHONY: run test venv clean
+.PHONY: run test venv clean validate bench accuracy
 
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -16,7 +18,22 @@ $(STAMP): pyproject.toml
 venv: $(STAMP)
 
 run: $(STAMP)
-	$(BIN)/isph accuracy --out $(RUN_DIR)
+	$(BIN)/isph run dam_break --out $(RUN_DIR) $(RUN_SET)
+	$(BIN)/isph plot $(RUN_DIR)
+	@echo "results: $(RUN_DIR)/probes.csv, $(RUN_DIR)/summary.json, $(RUN_DIR)/snapshots.pvd (ParaView); plots: $(RUN_DIR)/plots"
+
+# long validation runs (docs/validation.md): still tank and the dam break at the paper's resolution
+validate: $(STAMP)
+	@status=0; \
+	$(BIN)/isph validate still_tank --out runs/validate/still_tank || status=1; \
+	$(BIN)/isph validate dam_break --out runs/validate/dam_break || status=1; \
+	exit $$status
+
+bench: $(STAMP)
+	$(BIN)/isph bench solver --out runs/bench
+
+accuracy: $(STAMP)
+	$(BIN)/isph accuracy --out runs/accuracy
 
 test: $(STAMP)
 	$(BIN)/python -m pytest -q

@@ -61,3 +61,20 @@ def test_validate_check_only_on_an_empty_directory_is_a_user_error(tmp_path):
     r = subprocess.run([sys.executable, "-m", "isph.cli", "validate", "dam_break", "--out", str(tmp_path),
                         "--check-only"], capture_output=True, text=True)
     assert r.returncode == 2 and "no case.toml" in r.stderr and "Traceback" not in r.stderr
+
+
+def test_column_points_after_the_reflected_bore_returns_are_excluded(tmp_path):
+    case = _fake_run(tmp_path)
+    lines = (tmp_path / "probes.csv").read_text().splitlines()
+    rows = [lines[0]]
+    for ln in lines[1:]:
+        t, front, column, *rest = ln.split(",")
+        tau = float(t) * math.sqrt(9.81 / 0.5)
+        if tau > 7.0:  # the bore is back: the column jumps to 0.6 H0
+            column = "0.6"
+        rows.append(",".join([t, front, column, *rest]))
+    (tmp_path / "probes.csv").write_text("\n".join(rows) + "\n")
+    cmp = dam_break_comparison(case, tmp_path)
+    assert cmp["column"]["excluded_tau"] == [7.4]
+    assert abs(cmp["column"]["tau_reflected_bore"] - 7.0) < 0.05
+    assert all(c.passed for c in check_dam_break(case, tmp_path))

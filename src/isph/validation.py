@@ -3,7 +3,8 @@
 * ``still_tank``: at the end, pressure within 2% of rho0 g (d - y) below the top two particle
   rows, max |u| below 1e-3 sqrt(g d), no fluid particle outside the tank.
 * ``dam_break``: surge front within 5% of Martin & Moyce Table 2 for T <= 3.3 and column
-  height within 5% of Table 6, at every tabulated point the run reached.
+  height within 5% of Table 6, at every tabulated point the run reached - for the column, before
+  the bore reflected from the far wall of the closed tank comes back (their plane was open).
 
 Each check compares the files a run wrote (probes.csv, the last snapshot, case.toml), so a run
 directory can be validated again without rerunning (``isph validate --check-only``).
@@ -87,14 +88,28 @@ def dam_break_comparison(case: Case, run_dir: Path) -> dict:
     if "column" in header:
         tau_run = t * math.sqrt(g / L)
         H_run = data[:, header.index("column")] / H0
-        tau_ref, H_ref = martin_moyce_column()
-        reached = tau_ref <= tau_run.max()
         ok = np.isfinite(H_run)
-        H_at = np.interp(tau_ref[reached], tau_run[ok], H_run[ok])
+        tau_run, H_run = tau_run[ok], H_run[ok]
+        tau_ref, H_ref = martin_moyce_column()
+        # Martin & Moyce's plane was open; in a closed tank the bore reflected from the far wall comes
+        # back and lifts the column again. Points after that return are not comparable.
+        tau_return = reflected_bore_return(tau_run, H_run)
+        reached = (tau_ref <= tau_run.max()) & (tau_ref < tau_return)
+        H_at = np.interp(tau_ref[reached], tau_run, H_run)
         out["column"] = {"tau": tau_ref[reached].tolist(), "H_ref": H_ref[reached].tolist(),
                          "H_run": H_at.tolist(),
-                         "relative_error": ((H_at - H_ref[reached]) / H_ref[reached]).tolist()}
+                         "relative_error": ((H_at - H_ref[reached]) / H_ref[reached]).tolist(),
+                         "tau_reflected_bore": tau_return,
+                         "excluded_tau": tau_ref[(tau_ref <= tau_run.max()) & ~reached].tolist()}
     return out
+
+
+def reflected_bore_return(tau, height, rise: float = 0.05) -> float:
+    """The first tau at which the column height (over H0) rises ``rise`` above its running minimum
+    (the reflected bore reaching the column's wall); inf if it never does."""
+    running_min = np.minimum.accumulate(height)
+    back = np.flatnonzero(height > running_min + rise)
+    return float(tau[back[0]]) if len(back) else math.inf
 
 
 def check_dam_break(case: Case, run_dir: Path) -> list[Check]:
@@ -108,9 +123,13 @@ def check_dam_break(case: Case, run_dir: Path) -> list[Check]:
         err = np.abs(cmp[key]["relative_error"])
         k = int(np.argmax(err))
         at = cmp[key]["T" if key == "front" else "tau"][k]
+        extra = ""
+        if key == "column" and cmp[key]["excluded_tau"]:
+            extra = (f"; tau >= {cmp[key]['tau_reflected_bore']:.2f} excluded (the reflected bore is back: "
+                     f"{len(cmp[key]['excluded_tau'])} points)")
         checks.append(Check(label, float(err[k]), tol, bool(err.max() <= tol),
                             f"max |error| at {'T' if key == 'front' else 'tau'} = {at:.2f} over "
-                            f"{len(err)} points"))
+                            f"{len(err)} points{extra}"))
     return checks
 
 
