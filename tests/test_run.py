@@ -79,3 +79,14 @@ def test_plot_writes_probe_and_snapshot_figures(still_run):
 def test_plot_refuses_a_directory_that_is_not_a_run(tmp_path):
     proc = _isph("plot", str(tmp_path))
     assert proc.returncode == 2 and "not a run directory" in proc.stderr and "Traceback" not in proc.stderr
+
+
+def test_a_short_dam_break_plots_its_martin_moyce_comparison(tmp_path):
+    run = tmp_path / "db"
+    proc = _isph("run", "dam_break", "--out", str(run), "--quiet", "--set", "resolution.dx=0.05",
+                 "--set", "time.t_end=0.1", "--set", "output.snapshot_interval=0.05")
+    assert proc.returncode == 0, proc.stderr
+    proc = _isph("plot", str(run), "--compare", str(tmp_path / "cmp.png"))
+    assert proc.returncode == 0, proc.stderr
+    assert (run / "plots" / "martin_moyce.png").stat().st_size > 5000
+    assert (tmp_path / "cmp.png").stat().st_size > 5000

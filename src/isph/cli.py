@@ -263,20 +263,34 @@ def _cmd_run(args) -> int:
 
 
 def _add_plot(sub) -> None:
-    p = sub.add_parser("plot", help="figures of a run directory (probe series, pressure snapshots)",
-                       description="Plot the probe time series and up to six pressure-coloured snapshots of a "
-                                   "run into RUN_DIR/plots.")
-    p.add_argument("run_dir", type=Path, metavar="RUN_DIR", help="a directory written by `isph run`")
+    p = sub.add_parser("plot", help="figures of run directories (probe series, pressure snapshots, Martin & Moyce)",
+                       description="Plot the probe time series, up to six pressure-coloured snapshots and, for a "
+                                   "dam break, the Martin & Moyce comparison of each run into RUN_DIR/plots. With "
+                                   "--compare, also one Martin & Moyce figure with every run on it.")
+    p.add_argument("run_dirs", type=Path, nargs="+", metavar="RUN_DIR", help="directories written by `isph run`")
+    p.add_argument("--compare", type=Path, default=None, metavar="PNG",
+                   help="write the surge front and column height of all the runs over Martin & Moyce to PNG")
     p.set_defaults(func=_cmd_plot)
 
 
 def _cmd_plot(args) -> int:
-    from .plots import plot_run
+    from .config import load_case_file
+    from .plots import plot_martin_moyce, plot_run
+    from .validation import read_probes
 
-    if not (args.run_dir / "probes.csv").exists() or not (args.run_dir / "snapshots.pvd").exists():
-        raise UserError(f"{args.run_dir} is not a run directory (no probes.csv and snapshots.pvd)")
-    for path in plot_run(args.run_dir):
-        print(f"wrote {path}")
+    for run_dir in args.run_dirs:
+        if not (run_dir / "probes.csv").exists() or not (run_dir / "snapshots.pvd").exists():
+            raise UserError(f"{run_dir} is not a run directory (no probes.csv and snapshots.pvd)")
+    for run_dir in args.run_dirs:
+        for path in plot_run(run_dir):
+            print(f"wrote {path}")
+    if args.compare is not None:
+        runs = []
+        for run_dir in args.run_dirs:
+            case = load_case_file(run_dir / "case.toml")
+            header, data = read_probes(run_dir)
+            runs.append((f"{run_dir.name} ({case.solver.scheme})", case, header, data))
+        print(f"wrote {plot_martin_moyce(runs, args.compare)}")
     return 0
 
 
