@@ -120,3 +120,18 @@ def test_shifting_with_the_largest_speed_also_moves_slow_particles():
         moved[mode] = np.count_nonzero(np.hypot(*(xx - x).T) > 1e-9)
     assert moved["local"] == 1
     assert moved["max"] > 300
+
+
+def test_viscous_term_on_the_intermediate_neighbour_list_matches_the_papers_order():
+    kw = dict(shifting={"enabled": False})
+    a, _ = _run(case_from_dict({**_sliding(), "solver": {**kw, "viscous_positions": "current"}}), 20, 2e-4)
+    b, _ = _run(case_from_dict({**_sliding(), "solver": {**kw, "viscous_positions": "intermediate"}}), 20, 2e-4)
+    # nu = 1e-3 (a thousand times water): positions agree to 1e-5 dx after 20 steps of 2 m/s sliding
+    assert np.abs(b.x - a.x).max() < 1e-5 * DX
+    np.testing.assert_allclose(b.p, a.p, rtol=1e-4, atol=0.5)
+
+
+def _sliding():
+    return {"name": "slide", "physics": {"nu": 1e-3}, "resolution": {"dx": DX}, "time": {"t_end": 1.0, "dt": 2e-4},
+            "walls": [{"name": "bed", "points": [[-0.5, 0.0], [3.0, 0.0]]}],
+            "fluid": [{"name": "layer", "min": [0, 0], "max": [1.0, 0.1], "velocity": [2.0, 0.0]}]}

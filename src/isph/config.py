@@ -152,6 +152,9 @@ class Collisions:
 @dataclass(frozen=True)
 class Solver:
     scheme: str = _f("c1ki", "str", "", "pressure-gradient scheme", choices=tuple(SCHEMES))
+    viscous_positions: str = _f("intermediate", "str", "", "where the viscous term (eq. 14) is evaluated: "
+                                "current = at r_n (the paper's order, a second neighbour search per step); "
+                                "intermediate = on the neighbour list at r*", choices=("intermediate", "current"))
     ppe: PPE = field(default_factory=PPE, metadata=dict(kind="section"))
     free_surface: FreeSurface = field(default_factory=FreeSurface, metadata=dict(kind="section"))
     walls: WallRules = field(default_factory=WallRules, metadata=dict(kind="section"))

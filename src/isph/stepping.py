@@ -1,7 +1,9 @@
 """One projection step of ISPH (METHOD.md 8.1; paper eqs. 3-11).
 
-    1. neighbours at r_n; viscous term (14); u* = u_n + (g + nu lap u_n) dt; r* = r_n + u* dt   (3)-(5)
+    1. viscous term (14); u* = u_n + (g + nu lap u_n) dt; r* = r_n + u* dt                        (3)-(5)
     2. neighbours at r*; rho*; div u* (13) with boundary velocities u_b + g dt
+       (by default (14) is evaluated on the r* neighbour list too, so one search serves the step;
+       ``solver.viscous_positions = "current"`` searches at r_n first, as the paper orders it)
     3. free-surface flags (p = 0 there)
     4. PPE (11) with the Laplacian (15), wall rows (16); solve for p_{n+1}
     5. grad p_{n+1} with the selected scheme - the only place the scheme enters
@@ -75,6 +77,7 @@ class Model:
     shifting_velocity_correction: bool = False
     collisions: bool = False
     tension_passes: int = 0
+    viscous_positions: str = "intermediate"
     collision_distance: float = 0.8
     restitution: float = 0.2
     n0: float = field(init=False)
@@ -106,7 +109,7 @@ class Model:
             shifting_speed=sol.shifting.speed, shifting_velocity_correction=sol.shifting.velocity_correction,
             collisions=sol.collisions.enabled,
             collision_distance=sol.collisions.distance, tension_passes=fs.tension_passes,
-            restitution=sol.collisions.restitution,
+            restitution=sol.collisions.restitution, viscous_positions=sol.viscous_positions,
         )
 
     def ppe_source(self, div_u: np.ndarray, rho_star: np.ndarray, dt: float, truncated: np.ndarray) -> np.ndarray:
@@ -138,17 +141,26 @@ def step(ps: ParticleSet, model: Model, dt: float, timer: StageTimer) -> StepRep
     """Advance the particles by one projection step of length dt, in place."""
     nf, nu_ = ps.n_fluid, ps.n_unknowns
     volume = ps.m / model.rho0
-    with timer("neighbours"):
-        st_n = Stencil.build(ps.x, volume, model.h, model.kernel)
-    with timer("operators"):
-        visc = viscous_acceleration(st_n, ps.u, model.nu, nf)
-        u_n = ps.u[:nf].copy()
-        u_star = ps.u.copy()
-        u_star[:nf] = u_n + (model.gravity[None, :] + visc) * dt
-        x_star = ps.x.copy()
-        x_star[:nf] += u_star[:nf] * dt
-    with timer("neighbours"):
-        st = Stencil.build(x_star, volume, model.h, model.kernel)
+    u_n = ps.u[:nf].copy()
+    u_star = ps.u.copy()
+    x_star = ps.x.copy()
+    if model.viscous_positions == "current":  # eq. (14) at r_n, as the paper orders the step
+        with timer("neighbours"):
+            st_n = Stencil.build(ps.x, volume, model.h, model.kernel)
+        with timer("operators"):
+            visc = viscous_acceleration(st_n, ps.u, model.nu, nf)
+            u_star[:nf] = u_n + (model.gravity[None, :] + visc) * dt
+            x_star[:nf] += u_star[:nf] * dt
+        with timer("neighbours"):
+            st = Stencil.build(x_star, volume, model.h, model.kernel)
+    else:  # eq. (14) on the neighbour list at r* = r_n + (u_n + g dt) dt: one search per step
+        x_star[:nf] += (u_n + model.gravity[None, :] * dt) * dt
+        with timer("neighbours"):
+            st = Stencil.build(x_star, volume, model.h, model.kernel)
+        with timer("operators"):
+            visc = viscous_acceleration(st, ps.u, model.nu, nf)
+            u_star[:nf] = u_n + (model.gravity[None, :] + visc) * dt
+            x_star[:nf] += visc * dt * dt
     with timer("operators"):
         rho_star = kernel_sum(st, ps.m, nf)
         dry = dry_walls(st, ps, model.wall_fluid_reference, model.wet_fraction)
