@@ -169,6 +169,11 @@ class PressureSolver:
         self.method = method
         self.preconditioner = preconditioner
 
+    def new_step(self) -> None:
+        """Age the kept AMG hierarchy by one time step."""
+        if self._ml is not None:
+            self._ml[2] += 1
+
     def assemble(self, stencil: Stencil, kind, owner, dirichlet, p_dirichlet, source, normal, wall_rhs,
                  dummy_offset, n_unknowns: int, near_surface=None, wall_force=None):
         """Return (A, b, degenerate_walls).
@@ -235,7 +240,8 @@ class PressureSolver:
 
         The AMG hierarchy of a previous step is a good preconditioner for the next matrix (same
         size: Dirichlet rows stay in the system as scaled identity rows), so it is kept for up to
-        ``reuse_steps`` steps; building it is most of the cost of a solve.
+        ``reuse_steps`` steps (counted by :meth:`new_step`; the extra solves of a step's tension
+        passes always reuse it).
         """
         t0 = time.perf_counter()
         M = None
@@ -244,10 +250,12 @@ class PressureSolver:
 
             kept = self._ml
             if fresh or kept is None or kept[1] != A.shape[0] or kept[2] >= self.reuse_steps:
-                ml = pyamg.smoothed_aggregation_solver(A, symmetry="nonsymmetric", max_coarse=500)
+                # local (Gershgorin) weighting of the prolongation smoother: no spectral-radius
+                # estimate, a third of the setup time for the same iterations (docs/performance.md)
+                ml = pyamg.smoothed_aggregation_solver(A, symmetry="nonsymmetric", max_coarse=500,
+                                                       smooth=("jacobi", {"weighting": "local"}))
                 self._ml = kept = [ml, A.shape[0], 0, None]
                 fresh = True
-            kept[2] += 1
             M = kept[0].aspreconditioner(cycle="V")
         t1 = time.perf_counter()
         iterations = [0]

@@ -189,6 +189,7 @@ def step(ps: ParticleSet, model: Model, dt: float, timer: StageTimer) -> StepRep
         A, b, degenerate = model.pressure.assemble(st_p, ps.kind, ps.owner, dirichlet, p_dirichlet, source,
                                                    ps.normal, wall_rhs, offset, nu_, truncated, wall_force)
     with timer("ppe_solve"):
+        model.pressure.new_step()
         n_dir = int(np.count_nonzero(dirichlet | degenerate))
         p_unk, report = model.pressure.solve(A, b, ps.p[:nu_], n_dir, int(np.count_nonzero(degenerate)))
     for _ in range(model.tension_passes):
