@@ -90,3 +90,11 @@ def test_a_short_dam_break_plots_its_martin_moyce_comparison(tmp_path):
     assert proc.returncode == 0, proc.stderr
     assert (run / "plots" / "martin_moyce.png").stat().st_size > 5000
     assert (tmp_path / "cmp.png").stat().st_size > 5000
+
+
+def test_the_last_step_is_never_a_sliver():
+    from isph.simulation import _land_on
+
+    assert _land_on(1.0, 0.3) == 0.3
+    assert _land_on(0.35, 0.3) == 0.175  # two halves, not 0.3 + 0.05
+    assert _land_on(0.3, 0.3) == 0.3 and _land_on(0.1, 0.3) == 0.1

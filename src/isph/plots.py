@@ -113,7 +113,9 @@ def plot_run(run_dir: Path, max_snapshots: int = 6) -> list[Path]:
     if frames:
         pick = sorted({int(round(i)) for i in np.linspace(0, len(frames) - 1, min(max_snapshots, len(frames)))})
         meshes = [(frames[i][0], meshio.read(frames[i][1])) for i in pick]
-        p_max = max(float(np.max(m.point_data["p"][m.point_data["kind"] == 0], initial=0.0)) for _, m in meshes)
+        # a common colour scale for the frames, robust to single-particle impact spikes
+        p_max = max(float(np.percentile(m.point_data["p"][m.point_data["kind"] == 0], 99.5))
+                    if np.any(m.point_data["kind"] == 0) else 0.0 for _, m in meshes)
         for t, mesh in meshes:
             fluid = mesh.point_data["kind"] == 0
             fig, ax = plt.subplots(figsize=(9, 4.5))
@@ -121,7 +123,7 @@ def plot_run(run_dir: Path, max_snapshots: int = 6) -> list[Path]:
             ax.scatter(xy[~fluid, 0], xy[~fluid, 1], s=1, c="0.6")
             sc = ax.scatter(xy[fluid, 0], xy[fluid, 1], s=2, c=mesh.point_data["p"][fluid], cmap="jet",
                             vmin=0.0, vmax=max(p_max, 1.0))
-            fig.colorbar(sc, ax=ax, label="p (Pa)")
+            fig.colorbar(sc, ax=ax, label="p (Pa)", extend="max")
             ax.set_aspect("equal")
             ax.set_title(f"t = {t:.4g} s")
             ax.set_xlabel("x (m)")

@@ -37,6 +37,17 @@ def next_dt(case: Case, max_speed: float) -> float:
     return dt
 
 
+def _land_on(remaining: float, dt: float) -> float:
+    """The step that reaches the end time without a sliver: the PPE sources scale as 1/dt and
+    1/dt^2, so a last step of a small fraction of dt gives a pressure field far off the others.
+    Within two steps of the end the remainder is split evenly."""
+    if remaining <= dt:
+        return remaining
+    if remaining < 2.0 * dt:
+        return 0.5 * remaining
+    return dt
+
+
 class _Schedule:
     """Fires every ``interval`` of simulated time (every call when interval is 0)."""
 
@@ -82,7 +93,7 @@ def run_case(case: Case, out_dir: Path, progress: bool = True) -> dict:
                bar_format="{l_bar}{bar}| t = {n:.4f}/{total:.4g} s [{elapsed}<{remaining}{postfix}]")
     try:
         while t < t_end * (1.0 - 1e-12):
-            dt = min(next_dt(case, speed), t_end - t)
+            dt = _land_on(t_end - t, next_dt(case, speed))
             if dt < case.time.dt_min and t_end - t > case.time.dt_min:
                 raise SimulationError(f"time step collapsed to {dt:.3e} s (time.dt_min = {case.time.dt_min:g} s) "
                                       f"at step {n + 1}, t = {t:.6g} s, max |u| = {speed:.3g} m/s")
