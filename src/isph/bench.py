@@ -143,7 +143,7 @@ def bench_solver_case(case, steps: int, warmup: int = 3, label: str | None = Non
     iterations = []
     t0 = time.perf_counter()
     for _ in range(steps):
-        iterations.append(step(ps, model, dt, timer).solve.iterations)
+        iterations.append(step(ps, model, dt, timer).ppe_iterations)
     wall = time.perf_counter() - t0
     return SolverBenchRecord(
         label or case.name, ps.n, ps.n_fluid, steps, wall / steps, ps.n * steps / wall, float(np.mean(iterations)),

@@ -83,7 +83,8 @@ def run_case(case: Case, out_dir: Path, progress: bool = True) -> dict:
     with timer("io"):
         writer.write(t, probes.sample(ps))
         snapshots.write(t, ps)
-    iterations: list[int] = []
+    iterations: list[int] = []  # Krylov iterations per step, all its solves together
+    solves: list[int] = []
     dts: list[float] = []
     speed = float(np.sqrt((ps.u[:ps.n_fluid] ** 2).sum(axis=1)).max()) if ps.n_fluid else 0.0
     status, message = "completed", ""
@@ -104,7 +105,8 @@ def run_case(case: Case, out_dir: Path, progress: bool = True) -> dict:
             if not (np.isfinite(ps.x).all() and np.isfinite(ps.u).all() and np.isfinite(ps.p).all()):
                 bad = np.flatnonzero(~np.isfinite(ps.p) | ~np.isfinite(ps.x).all(axis=1))[:5]
                 raise SimulationError(f"non-finite values at step {n}, t = {t:.6g} s, particles {bad.tolist()}")
-            iterations.append(report.solve.iterations)
+            iterations.append(report.ppe_iterations)
+            solves.append(report.ppe_solves)
             dts.append(dt)
             with timer("io"):
                 if probe_due.due(t):
@@ -112,7 +114,7 @@ def run_case(case: Case, out_dir: Path, progress: bool = True) -> dict:
                 if snap_due is not None and snap_due.due(t):
                     snapshots.write(t, ps)
             bar.update(dt)
-            bar.set_postfix_str(f"dt = {dt:.2e} s, PPE {report.solve.iterations} it", refresh=False)
+            bar.set_postfix_str(f"dt = {dt:.2e} s, PPE {report.ppe_iterations} it", refresh=False)
     except (PressureSolveError, SimulationError) as exc:
         status = "failed"
         message = str(exc) if isinstance(exc, SimulationError) else f"step {n + 1}, t = {t:.6g} s: {exc}"
@@ -129,6 +131,8 @@ def run_case(case: Case, out_dir: Path, progress: bool = True) -> dict:
         "particle_steps_per_second": (n * ps.n / wall) if wall > 0 else 0.0,
         "ppe_iterations_mean": float(np.mean(iterations)) if iterations else 0.0,
         "ppe_iterations_max": int(max(iterations)) if iterations else 0,
+        "ppe_solves_mean": float(np.mean(solves)) if solves else 0.0,
+        "wall_seconds_per_simulated_second": wall / t if t > 0 else math.nan,
         "dt_min": min(dts) if dts else math.nan, "dt_max": max(dts) if dts else math.nan,
         "stage_seconds": dict(timer.seconds), "snapshots": len(snapshots.entries),
     }

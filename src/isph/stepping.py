@@ -135,6 +135,8 @@ class StepReport:
     n_gradient_fallback: int
     n_wall_guarded: int
     max_speed: float
+    ppe_solves: int = 1  # 1 + the tension passes that found something to release
+    ppe_iterations: int = 0  # Krylov iterations of all the step's solves
 
 
 def step(ps: ParticleSet, model: Model, dt: float, timer: StageTimer) -> StepReport:
@@ -192,6 +194,7 @@ def step(ps: ParticleSet, model: Model, dt: float, timer: StageTimer) -> StepRep
         model.pressure.new_step()
         n_dir = int(np.count_nonzero(dirichlet | degenerate))
         p_unk, report = model.pressure.solve(A, b, ps.p[:nu_], n_dir, int(np.count_nonzero(degenerate)))
+    n_solves, n_iterations = 1, report.iterations
     for _ in range(model.tension_passes):
         # no tension next to the surface: fluid there that the solve put under negative pressure
         # is released to p = 0 (an active-set step of the unilateral condition p >= 0)
@@ -206,6 +209,8 @@ def step(ps: ParticleSet, model: Model, dt: float, timer: StageTimer) -> StepRep
         with timer("ppe_solve"):
             n_dir = int(np.count_nonzero(dirichlet | degenerate))
             p_unk, report = model.pressure.solve(A, b, p_unk, n_dir, int(np.count_nonzero(degenerate)))
+        n_solves += 1
+        n_iterations += report.iterations
     with timer("operators"):
         p = np.empty(ps.n)
         p[:nu_] = p_unk
@@ -227,4 +232,5 @@ def step(ps: ParticleSet, model: Model, dt: float, timer: StageTimer) -> StepRep
         ps.free_surface[:] = False
         ps.free_surface[:nf] = surface.flags
     speed = float(np.sqrt((ps.u[:nf] ** 2).sum(axis=1)).max()) if nf else 0.0
-    return StepReport(report, int(np.count_nonzero(surface.flags)), grad.n_fallback, n_guarded, speed)
+    return StepReport(report, int(np.count_nonzero(surface.flags)), grad.n_fallback, n_guarded, speed, n_solves,
+                      n_iterations)
