@@ -98,3 +98,18 @@ def test_the_last_step_is_never_a_sliver():
     assert _land_on(1.0, 0.3) == 0.3
     assert _land_on(0.35, 0.3) == 0.175  # two halves, not 0.3 + 0.05
     assert _land_on(0.3, 0.3) == 0.3 and _land_on(0.1, 0.3) == 0.1
+
+
+def test_fluid_spilled_over_a_wall_is_no_part_of_the_surge_front():
+    from isph.cases import load_case
+    from isph.initial_state import build_particles
+    from isph.probes import ProbeSet
+
+    case = load_case("dam_break", ["resolution.dx=0.05"])
+    ps = build_particles(case)
+    probes = ProbeSet(case, ps)
+    front = probes.names.index("front")
+    before = probes.sample(ps)[front]
+    ps.x[0] = [2.6, 0.5]  # one particle flew over the right wall (x = 2.0)
+    assert probes.sample(ps)[front] == before
+    assert int(ps.n_fluid - probes.inside(ps).sum()) == 1

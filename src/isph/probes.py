@@ -3,7 +3,9 @@
 Each probe turns the particle set into one number in SI units; ``NaN`` means the probe
 saw no water (a dry gauge). A pressure sensor averages the wall particles within half its
 size of its centre, each carried from dx/2 behind the wall line to the line itself with
-the Neumann condition (16): p_line = p_w + (dx/2) rho0 n . g.
+the Neumann condition (16): p_line = p_w + (dx/2) rho0 n . g. Fluid outside the walls'
+bounding box (spilled over a wall) is ignored by the surge-front, gauge and column probes;
+``summary.json`` counts it as ``n_fluid_outside_walls``.
 """
 
 from __future__ import annotations
@@ -30,6 +32,10 @@ class ProbeSet:
                 self._origin[p.name] = float(fluid_x.min() - 0.5 * self.dx) if p.direction > 0 else \
                     float(fluid_x.max() + 0.5 * self.dx)
         wall_x = ps.x[ps.wall]
+        # the walls' bounding box: fluid outside it has left the domain (a jet over a wall) and is
+        # no longer part of a surge front or a gauge reading
+        self.lo = wall_x.min(axis=0) if len(wall_x) else np.full(2, -np.inf)
+        self.hi = wall_x.max(axis=0) if len(wall_x) else np.full(2, np.inf)
         # wall particles sit dx/2 behind the wall line: carry their pressure to the line with eq. (16)
         g = np.asarray(case.physics.gravity)
         self._to_line = 0.5 * self.dx * case.physics.rho0 * (ps.normal[ps.wall] @ g)
@@ -44,8 +50,13 @@ class ProbeSet:
     def sample(self, ps: ParticleSet) -> list[float]:
         return [self._value(p, ps) for p in self.probes]
 
+    def inside(self, ps: ParticleSet) -> np.ndarray:
+        """Fluid particles within the walls' bounding box."""
+        x = ps.x[:ps.n_fluid]
+        return (x[:, 0] >= self.lo[0]) & (x[:, 0] <= self.hi[0]) & (x[:, 1] >= self.lo[1])
+
     def _value(self, p: Probe, ps: ParticleSet) -> float:
-        fluid = ps.x[:ps.n_fluid]
+        fluid = ps.x[:ps.n_fluid][self.inside(ps)]
         if p.kind == "pressure":
             members = self._sensor_members[p.name]
             if not len(members):
@@ -60,5 +71,5 @@ class ProbeSet:
         if p.kind == "surge_front":
             origin = self._origin.get(p.name, p.x)
             reach = (fluid[:, 0] - origin) * p.direction
-            return float(reach.max() + 0.5 * self.dx)
+            return float(reach.max() + 0.5 * self.dx) if len(reach) else math.nan
         raise AssertionError(p.kind)

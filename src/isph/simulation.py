@@ -135,6 +135,7 @@ def run_case(case: Case, out_dir: Path, progress: bool = True) -> dict:
         "wall_seconds_per_simulated_second": wall / t if t > 0 else math.nan,
         "dt_min": min(dts) if dts else math.nan, "dt_max": max(dts) if dts else math.nan,
         "stage_seconds": dict(timer.seconds), "snapshots": len(snapshots.entries),
+        "n_fluid_outside_walls": int(ps.n_fluid - np.count_nonzero(probes.inside(ps))),
     }
     write_json(out_dir / "summary.json", summary)
     if status == "failed":
