@@ -14,9 +14,13 @@ pressures are eliminated through p_d = p_w(d) + c_d (METHOD.md 5.5). Rows:
   ``"shao_lo"`` is eq. (15) as published (docs/solver-notes.md compares them);
 * free-surface fluid and dry wall particles (METHOD.md 4.3, 5.4 rule 2): p_i = the
   imposed value (0, or the surface extrapolation of free_surface.py);
-* wall particles (eq. 16 by SFDI, METHOD.md 5.4a):
+* wet wall particles, ``wall_rows="extrapolated"`` (default; Adami et al. 2012):
+  p_i - sum_f W_if (p_f + rho0 (g - a_w) . r_if) / sum_f W_if = 0 over the fluid neighbours f,
+  scaled by 1/h^2 - a positive average that stays smooth where few fluid particles are near;
+* or ``wall_rows="neumann"`` (eq. 16 by SFDI, METHOD.md 5.4a):
   sum_{j in fluid, wall} c_ij (p_j - p_i) = rho0 n_i . (g - a_w), scaled by -1/h so that
-  its diagonal is positive and of the size of the Laplacian rows.
+  its diagonal is positive and of the size of the Laplacian rows (docs/solver-notes.md
+  records why it is not the default).
 
 The matrix is non-symmetric (the wall rows), so the solve is BiCGStab (or GMRES)
 preconditioned by pyamg smoothed aggregation, warm-started from the previous pressure.
@@ -159,7 +163,7 @@ class PressureSolver:
 
     def __init__(self, rtol: float = 1e-8, max_iterations: int = 200, method: str = "bicgstab",
                  preconditioner: str = "amg", laplacian: str = "corrected", reuse_steps: int = 10,
-                 wall_rows: str = "neumann"):
+                 wall_rows: str = "extrapolated"):
         self.laplacian = laplacian
         self.wall_rows = wall_rows
         self.rtol = rtol

@@ -69,14 +69,14 @@ class Model:
     wet_fraction: float = 0.5
     wall_clearance: float = 0.25
     divergence_velocity: str = "free_slip"
-    wall_pressure: str = "neumann"
-    shifting: bool = False
+    wall_pressure: str = "extrapolated"
+    shifting: bool = True
     shifting_coefficient: float = 2.0
     max_shift: float = 0.2
-    shifting_speed: str = "local"
+    shifting_speed: str = "max"
     shifting_velocity_correction: bool = False
-    collisions: bool = False
-    tension_passes: int = 0
+    collisions: bool = True
+    tension_passes: int = 2
     viscous_positions: str = "intermediate"
     collision_distance: float = 0.8
     restitution: float = 0.2
@@ -174,7 +174,7 @@ def step(ps: ParticleSet, model: Model, dt: float, timer: StageTimer) -> StepRep
         div_u = divergence(st_dry, u_div, nf)
     with timer("free_surface"):
         surface = model.detector.detect(st_dry, nf, model.n0, model.dx)
-        st_p = st_dry
+    st_p = st_dry  # the PPE and the pressure gradient see dry walls as air too
     with timer("ppe_assembly"):
         dirichlet = np.concatenate([surface.flags, dry])
         p_dirichlet = np.zeros(nu_)
