@@ -115,11 +115,12 @@ class FreeSurface:
 
 @dataclass(frozen=True)
 class WallRules:
-    pressure: str = _f("extrapolated", "str", "", "wall pressure rows: neumann = eq. (16) by an SFDI normal derivative "
-                       "(METHOD.md 5.4a); extrapolated = kernel average of the adjacent fluid pressure plus the "
-                       "hydrostatic and wall-acceleration term (Adami et al. 2012), solved in the same system",
+    pressure: str = _f("extrapolated", "str", "", "wall pressure rows: neumann = eq. (16) by an SFDI normal "
+                       "derivative (METHOD.md 5.4a); extrapolated = kernel average of the adjacent fluid "
+                       "pressure plus the hydrostatic and wall-acceleration term (Adami et al. 2012), solved in "
+                       "the same system",
                        choices=("neumann", "extrapolated"))
-    wet_fraction: float = _f(0.5, "float", "-", "a wall particle is wet (Neumann row) when the fluid fills this "
+    wet_fraction: float = _f(0.5, "float", "-", "a wall particle is wet (has a wall row) when the fluid fills this "
                              "fraction of the support it has on a submerged wall; else p = 0 and it is no "
                              "neighbour in the pressure operators", lo=0.0, hi=1.0)
     divergence_velocity: str = _f("free_slip", "str", "", "wall and dummy velocity in the divergence (eq. 13): "
@@ -132,7 +133,7 @@ class WallRules:
 @dataclass(frozen=True)
 class Shifting:
     enabled: bool = _f(True, "bool", "", "particle shifting of Lind et al. (2012); the paper does not shift")
-    coefficient: float = _f(2.0, "float", "-", "A in D = A h |u| dt", lo=0.0, hi=100.0)
+    coefficient: float = _f(2.0, "float", "-", "A in D = A h U dt (U as chosen by `speed`)", lo=0.0, hi=100.0)
     max_shift: float = _f(0.2, "float", "dx", "largest shift per step", lo=0.0, hi=1.0)
     speed: str = _f("max", "str", "", "velocity in D: local = |u_i| (Lind et al. 2012); max = the largest fluid "
                     "speed (Xu et al. 2009), which also shifts slow regions such as stagnation corners",
