@@ -20,7 +20,7 @@ pressures are eliminated through p_d = p_w(d) + c_d (METHOD.md 5.5). Rows:
 * or ``wall_rows="neumann"`` (eq. 16 by SFDI, METHOD.md 5.4a):
   sum_{j in fluid, wall} c_ij (p_j - p_i) = rho0 n_i . (g - a_w), scaled by -1/h so that
   its diagonal is positive and of the size of the Laplacian rows (docs/solver-notes.md
-  records why it is not the default).
+  compares the two).
 
 The matrix is non-symmetric (the wall rows), so the solve is BiCGStab (or GMRES)
 preconditioned by pyamg smoothed aggregation, warm-started from the previous pressure.
