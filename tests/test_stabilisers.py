@@ -5,9 +5,9 @@ import numpy as np
 
 from isph.collisions import collide
 from isph.config import case_from_dict
-from isph.initial_state import build_particles
 from isph.operators import Stencil
-from isph.stepping import Model, StageTimer, step
+
+from test_still_water import run
 
 DX = 0.02
 
@@ -39,12 +39,7 @@ def _tank(**solver):
 
 
 def _run(case, steps, dt):
-    ps = build_particles(case)
-    model = Model.from_case(case)
-    timer = StageTimer()
-    for _ in range(steps):
-        report = step(ps, model, dt, timer)
-    return ps, report
+    return run(case, steps, dt=dt)
 
 
 def test_extrapolated_wall_rows_keep_still_water_hydrostatic_and_at_rest():

@@ -60,6 +60,16 @@ class SolveReport:
     solve_seconds: float
 
 
+@numba.njit(cache=True)
+def _fixed_row(i, lo, hi, diag, value, cols, data, rhs):
+    """Row i as diag * p_i = diag * value (a Dirichlet row kept in the system, same sparsity)."""
+    for k in range(lo, hi):
+        cols[k] = i
+        data[k] = 0.0
+    data[lo] = diag
+    rhs[i] = diag * value
+
+
 @numba.njit(cache=True, parallel=True)
 def _assemble(offsets, indices, xij, yij, rij, w, dwdr, kind, owner, dirichlet, p_dirichlet, volume, eta2,
               source, normal, wall_rhs, dummy_offset, inv_h, dmin, n_unk, diag_dirichlet, corrected_rows,
@@ -68,11 +78,7 @@ def _assemble(offsets, indices, xij, yij, rij, w, dwdr, kind, owner, dirichlet, 
         lo = offsets[i]
         hi = offsets[i + 1]
         if dirichlet[i]:
-            for k in range(lo, hi):
-                cols[k] = i
-                data[k] = 0.0
-            data[lo] = diag_dirichlet
-            rhs[i] = diag_dirichlet * p_dirichlet[i]
+            _fixed_row(i, lo, hi, diag_dirichlet, p_dirichlet[i], cols, data, rhs)
             continue
         if kind[i] == 0:  # interior fluid row, eq. (15), optionally first-order corrected
             use_corr = corrected_rows[i] and sfdi_row(i, lo, hi, indices, xij, yij, rij, w, dmin, gx_tmp, gy_tmp,
@@ -120,11 +126,7 @@ def _assemble(offsets, indices, xij, yij, rij, w, dwdr, kind, owner, dirichlet, 
                     sw += w[k]
             if sw <= 0.0:
                 degenerate[i] = True
-                for k in range(lo, hi):
-                    cols[k] = i
-                    data[k] = 0.0
-                data[lo] = diag_dirichlet
-                rhs[i] = 0.0
+                _fixed_row(i, lo, hi, diag_dirichlet, 0.0, cols, data, rhs)
                 continue
             inv = diag_dirichlet / sw
             fx = wall_force[i, 0]
@@ -143,11 +145,7 @@ def _assemble(offsets, indices, xij, yij, rij, w, dwdr, kind, owner, dirichlet, 
         else:  # wall row, eq. (16): the SFDI normal derivative over fluid and wall neighbours
             if not sfdi_row(i, lo, hi, indices, xij, yij, rij, w, dmin, gx_tmp, gy_tmp, is_dummy):
                 degenerate[i] = True
-                for k in range(lo, hi):
-                    cols[k] = i
-                    data[k] = 0.0
-                data[lo] = diag_dirichlet
-                rhs[i] = 0.0
+                _fixed_row(i, lo, hi, diag_dirichlet, 0.0, cols, data, rhs)
                 continue
             nx = normal[i, 0]
             ny = normal[i, 1]
