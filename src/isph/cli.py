@@ -276,7 +276,7 @@ def _add_plot(sub) -> None:
 def _cmd_plot(args) -> int:
     from .config import load_case_file
     from .plots import plot_martin_moyce, plot_run
-    from .validation import read_probes
+    from .io import read_probes
 
     for run_dir in args.run_dirs:
         if not (run_dir / "probes.csv").exists() or not (run_dir / "snapshots.pvd").exists():
@@ -403,6 +403,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     except KeyboardInterrupt:
         print(f"isph {args.command}: interrupted", file=sys.stderr)
         return 130
+    except BrokenPipeError:  # output piped into `head` and the like: stop quietly, as SIGPIPE would
+        sys.stderr.close()
+        return 141
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -70,3 +70,20 @@ def write_json(path: Path, data: dict) -> None:
     tmp = path.with_suffix(path.suffix + ".tmp")
     tmp.write_text(json.dumps(data, indent=1) + "\n")
     tmp.replace(path)
+
+
+def read_probes(run_dir: Path) -> tuple[list[str], np.ndarray]:
+    """(column names, data) of ``run_dir/probes.csv``; 'nan' entries read as NaN."""
+    lines = (Path(run_dir) / "probes.csv").read_text().splitlines()
+    header = lines[0].split(",")
+    if len(lines) < 2:
+        return header, np.zeros((0, len(header)))
+    return header, np.array([[float(v) for v in ln.split(",")] for ln in lines[1:]])
+
+
+def read_pvd(run_dir: Path) -> list[tuple[float, Path]]:
+    """(time, .vtu path) of every frame listed in ``run_dir/snapshots.pvd``."""
+    import xml.etree.ElementTree as ET
+
+    pvd = Path(run_dir) / "snapshots.pvd"
+    return [(float(d.get("timestep")), pvd.parent / d.get("file")) for d in ET.parse(pvd).getroot().iter("DataSet")]

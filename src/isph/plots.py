@@ -59,25 +59,6 @@ def plot_accuracy(records: Sequence[AccuracyRecord], path: Path, title: str = ""
     return path
 
 
-def _read_probes(path: Path):
-    import csv
-
-    with path.open() as fh:
-        rows = list(csv.reader(fh))
-    header, body = rows[0], rows[1:]
-    import numpy as np
-
-    data = np.array([[float(v) for v in r] for r in body]) if body else np.zeros((0, len(header)))
-    return header, data
-
-
-def _read_pvd(path: Path) -> list[tuple[float, Path]]:
-    import xml.etree.ElementTree as ET
-
-    root = ET.parse(path).getroot()
-    return [(float(d.get("timestep")), path.parent / d.get("file")) for d in root.iter("DataSet")]
-
-
 def plot_run(run_dir: Path, max_snapshots: int = 6) -> list[Path]:
     """Figures of a run directory: probe time series and pressure-coloured snapshots (paper Fig. 7 style).
 
@@ -86,11 +67,13 @@ def plot_run(run_dir: Path, max_snapshots: int = 6) -> list[Path]:
     import meshio
     import numpy as np
 
+    from .io import read_probes, read_pvd
+
     run_dir = Path(run_dir)
     out = run_dir / "plots"
     out.mkdir(exist_ok=True)
     written = []
-    header, data = _read_probes(run_dir / "probes.csv")
+    header, data = read_probes(run_dir)
     if len(header) > 1:
         fig, axes = plt.subplots(len(header) - 1, 1, figsize=(8, 2.4 * (len(header) - 1)), sharex=True, squeeze=False)
         for k, name in enumerate(header[1:], start=1):
@@ -109,7 +92,7 @@ def plot_run(run_dir: Path, max_snapshots: int = 6) -> list[Path]:
 
         written.append(plot_martin_moyce([(run_dir.name, load_case_file(run_dir / "case.toml"), header, data)],
                                          out / "martin_moyce.png"))
-    frames = _read_pvd(run_dir / "snapshots.pvd")
+    frames = read_pvd(run_dir)
     if frames:
         pick = sorted({int(round(i)) for i in np.linspace(0, len(frames) - 1, min(max_snapshots, len(frames)))})
         meshes = [(frames[i][0], meshio.read(frames[i][1])) for i in pick]

@@ -48,15 +48,15 @@ class ProbeSet:
                 self._sensor_members[p.name] = members + ps.n_fluid
 
     def sample(self, ps: ParticleSet) -> list[float]:
-        return [self._value(p, ps) for p in self.probes]
+        fluid = ps.x[:ps.n_fluid][self.inside(ps)]
+        return [self._value(p, ps, fluid) for p in self.probes]
 
     def inside(self, ps: ParticleSet) -> np.ndarray:
         """Fluid particles within the walls' bounding box."""
         x = ps.x[:ps.n_fluid]
         return (x[:, 0] >= self.lo[0]) & (x[:, 0] <= self.hi[0]) & (x[:, 1] >= self.lo[1])
 
-    def _value(self, p: Probe, ps: ParticleSet) -> float:
-        fluid = ps.x[:ps.n_fluid][self.inside(ps)]
+    def _value(self, p: Probe, ps: ParticleSet, fluid: np.ndarray) -> float:
         if p.kind == "pressure":
             members = self._sensor_members[p.name]
             if not len(members):

@@ -68,13 +68,10 @@ def shift_particles(stencil: Stencil, x: np.ndarray, u: np.ndarray, surface: np.
     cap = max_shift * dx
     too_far = length > cap
     dr[too_far] *= (cap / length[too_far])[:, None]
-    # first-order correction of the velocity to the new position
-    if not correct_velocity:
-        x[:nf] += dr
-        return float(length.max() / dx) if nf else 0.0
-    gux = grad_op.gradient(u[:, 0])
-    guy = grad_op.gradient(u[:, 1])
-    u[:nf, 0] += dr[:, 0] * gux[:, 0] + dr[:, 1] * gux[:, 1]
-    u[:nf, 1] += dr[:, 0] * guy[:, 0] + dr[:, 1] * guy[:, 1]
+    if correct_velocity:  # first-order correction of the velocity to the new position
+        gux = grad_op.gradient(u[:, 0])
+        guy = grad_op.gradient(u[:, 1])
+        u[:nf, 0] += dr[:, 0] * gux[:, 0] + dr[:, 1] * gux[:, 1]
+        u[:nf, 1] += dr[:, 0] * guy[:, 0] + dr[:, 1] * guy[:, 1]
     x[:nf] += dr
-    return float(length.max() / dx) if nf else 0.0
+    return float(min(length.max(), cap) / dx) if nf else 0.0

@@ -20,6 +20,7 @@ from pathlib import Path
 import numpy as np
 
 from .config import Case
+from .io import read_probes, read_pvd
 from .reference import martin_moyce_column, martin_moyce_front
 
 FRONT_TOLERANCE = 0.05
@@ -38,23 +39,11 @@ class Check:
     detail: str = ""
 
 
-def read_probes(run_dir: Path) -> tuple[list[str], np.ndarray]:
-    lines = (Path(run_dir) / "probes.csv").read_text().splitlines()
-    header = lines[0].split(",")
-    data = np.array([[float(v) for v in ln.split(",")] for ln in lines[1:]]) if len(lines) > 1 else \
-        np.zeros((0, len(header)))
-    return header, data
-
-
 def last_snapshot(run_dir: Path):
     """(time, meshio mesh) of the last frame of snapshots.pvd."""
-    import xml.etree.ElementTree as ET
-
     import meshio
 
-    pvd = Path(run_dir) / "snapshots.pvd"
-    frames = [(float(d.get("timestep")), pvd.parent / d.get("file")) for d in ET.parse(pvd).getroot().iter("DataSet")]
-    t, path = frames[-1]
+    t, path = read_pvd(run_dir)[-1]
     return t, meshio.read(path)
 
 
