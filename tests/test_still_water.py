@@ -66,9 +66,17 @@ def test_the_published_laplacian_leaves_a_surface_layer_error():
     assert np.max(np.abs(ps.p[:ps.n_fluid][row3] - exact) / exact) > 0.01
 
 
-def test_gmres_and_bicgstab_give_the_direct_solution():
+@pytest.mark.parametrize("ppe", [
+    {"solver": "gmres", "backend": "scipy"},
+    {"backend": "scipy", "amg": "smoothed_aggregation"},
+    {"backend": "scipy", "amg": "ruge_stuben"},
+    {"backend": "compiled", "amg": "smoothed_aggregation"},
+    {"backend": "compiled", "amg": "ruge_stuben"},
+    {"backend": "compiled", "amg": "ruge_stuben", "smoothing_sweeps": 2},
+], ids=lambda d: "-".join(str(v) for v in d.values()))
+def test_every_linear_solver_gives_the_direct_solution(ppe):
     ps_d, _ = run(still_tank(ppe={"solver": "direct"}), 1)
-    ps_g, report = run(still_tank(ppe={"solver": "gmres"}), 1)
+    ps_g, report = run(still_tank(ppe=ppe), 1)
     np.testing.assert_allclose(ps_g.p, ps_d.p, rtol=1e-6, atol=1e-3)
     assert report.solve.iterations > 0
 

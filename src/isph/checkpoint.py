@@ -25,10 +25,11 @@ import scipy.sparse as sp
 
 from .particles import ParticleSet
 
-FORMAT_VERSION = 1
+FORMAT_VERSION = 2  # 2: the tension release's carried set (ps.released)
 FILE_NAME = "checkpoint.npz"
 
-_ARRAYS = ("x", "u", "p", "rho", "m", "kind", "normal", "a_wall", "wall_id", "owner", "free_surface", "grad_p")
+_ARRAYS = ("x", "u", "p", "rho", "m", "kind", "normal", "a_wall", "wall_id", "owner", "free_surface", "grad_p",
+           "released")
 
 
 class CheckpointError(RuntimeError):

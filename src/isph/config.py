@@ -91,11 +91,21 @@ class PPE:
     rtol: float = _f(1.0e-8, "float", "-", "relative residual at which the pressure solve stops",
                      lo=0.0, hi=1e-2, lo_open=True)
     max_iterations: int = _f(200, "int", "-", "iteration limit of the Krylov solver", lo=1)
-    solver: str = _f("bicgstab", "str", "", "Krylov method (or 'direct' for SuperLU, small cases only)",
-                     choices=("bicgstab", "gmres", "direct"))
-    preconditioner: str = _f("amg", "str", "", "amg = pyamg smoothed aggregation; none", choices=("amg", "none"))
-    amg_reuse: int = _f(10, "int", "steps", "keep the AMG hierarchy for up to this many steps (rebuilt at once if "
-                        "it slows the solve); 0 = rebuild every step", lo=0, hi=1000)
+    solver: str = _f("bicgstab", "str", "", "Krylov method (or 'direct' for SuperLU, small cases only; gmres needs "
+                     "backend = scipy)", choices=("bicgstab", "gmres", "direct"))
+    preconditioner: str = _f("amg", "str", "", "amg = one algebraic-multigrid V-cycle (method: `amg`); none",
+                             choices=("amg", "none"))
+    backend: str = _f("compiled", "str", "", "compiled = BiCGStab and V-cycle in one Numba call on a pyamg "
+                      "hierarchy; scipy = scipy's Krylov loop with pyamg's own V-cycle (the reference)",
+                      choices=("compiled", "scipy"))
+    amg: str = _f("ruge_stuben", "str", "", "AMG hierarchy built by pyamg: ruge_stuben = classical AMG; "
+                  "smoothed_aggregation", choices=("ruge_stuben", "smoothed_aggregation"))
+    smoothing_sweeps: int = _f(1, "int", "", "Gauss-Seidel sweeps before and after the coarse correction on each "
+                               "level (compiled backend; 1 = forward before, backward after; 2 = symmetric, as "
+                               "pyamg)", lo=1, hi=4)
+    amg_reuse: int = _f(10, "int", "steps", "keep the AMG hierarchy for up to this many steps (rebuilt before the "
+                        "next solve once one needs more than 1.5 times its first count + 2 iterations); "
+                        "0 = rebuild every step", lo=0, hi=1000)
     density_invariance: str = _f("interior", "str", "", "where the density-invariance source acts: interior = "
                                  "not where the free surface truncates the kernel support; everywhere",
                                  choices=("interior", "everywhere"))
@@ -116,6 +126,10 @@ class FreeSurface:
     d_c: float = _f(1.5, "float", "-", "position-divergence threshold of the uncertain band", lo=0.0)
     tension_passes: int = _f(2, "int", "", "active-set passes that release fluid next to the surface from "
                              "negative pressure (p = 0 there, solve again); 0 = tension allowed", lo=0, hi=10)
+    tension_release: str = _f("carry", "str", "", "carry = the previous step's released set is imposed in the "
+                              "first solve, less particles whose row now asks for p > 0, new negatives re-solved; "
+                              "resolve = every step starts with none released (about one more solve per step after "
+                              "a wall impact)", choices=("carry", "resolve"))
     pressure: str = _f("extrapolated", "str", "", "Dirichlet value on surface particles: zero (the paper) or "
                        "extrapolated to the surface half a spacing outside them", choices=("extrapolated", "zero"))
 
@@ -393,6 +407,10 @@ def _validate(case: Case, errors: list[str]) -> None:
     fs = case.solver.free_surface
     if fs and fs.beta1 is not None and fs.beta2 is not None and fs.beta1 > fs.beta2:
         errors.append(f"solver.free_surface.beta1: {fs.beta1} must not exceed beta2 = {fs.beta2}")
+    ppe = case.solver.ppe
+    if ppe and ppe.backend == "compiled" and ppe.solver == "gmres" and ppe.preconditioner == "amg":
+        errors.append("solver.ppe.solver: the compiled backend runs bicgstab; set solver.ppe.backend = \"scipy\" "
+                      "for gmres")
     if not case.fluid:
         errors.append("fluid: a case needs at least one [[fluid]] region")
     for label, items in (("walls", case.walls), ("fluid", case.fluid), ("probes", case.probes)):

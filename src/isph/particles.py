@@ -6,7 +6,8 @@ mass per unit width (kg/m), ``kind`` (N,) :class:`Kind`. Wall particles carry a 
 normal ``normal`` pointing into the fluid, the wall's acceleration ``a_wall`` and the
 index ``wall_id`` of the polyline they belong to. Each dummy particle records
 ``owner``, the wall particle whose pressure it extrapolates (METHOD.md 5.5). ``grad_p``
-holds the last pressure gradient of each fluid particle, ``free_surface`` its last flag.
+holds the last pressure gradient of each fluid particle, ``free_surface`` its last flag and
+``released`` whether the tension release held it at p = 0 in the last step (isph.tension).
 """
 
 from __future__ import annotations
@@ -43,12 +44,15 @@ class ParticleSet:
     n_wall: int
     free_surface: np.ndarray = field(default=None)  # type: ignore[assignment]
     grad_p: np.ndarray = field(default=None)  # type: ignore[assignment]
+    released: np.ndarray = field(default=None)  # type: ignore[assignment]
 
     def __post_init__(self):
         if self.free_surface is None:
             self.free_surface = np.zeros(self.n, dtype=np.bool_)
         if self.grad_p is None:
             self.grad_p = np.zeros((self.n, 2))
+        if self.released is None:
+            self.released = np.zeros(self.n, dtype=np.bool_)
 
     @property
     def n(self) -> int:
@@ -127,5 +131,5 @@ class ParticleSet:
             x=self.x[keep], u=self.u[keep], p=self.p[keep], rho=self.rho[keep], m=self.m[keep],
             kind=self.kind[keep], normal=self.normal[keep], a_wall=self.a_wall[keep], wall_id=self.wall_id[keep],
             owner=owner, n_fluid=self.n_fluid - k, n_wall=self.n_wall, free_surface=self.free_surface[keep],
-            grad_p=self.grad_p[keep],
+            grad_p=self.grad_p[keep], released=self.released[keep],
         )

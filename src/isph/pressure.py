@@ -22,20 +22,19 @@ pressures are eliminated through p_d = p_w(d) + c_d (METHOD.md 5.5). Rows:
   its diagonal is positive and of the size of the Laplacian rows (docs/solver-notes.md
   compares the two).
 
-The matrix is non-symmetric (the wall rows), so the solve is BiCGStab (or GMRES)
-preconditioned by pyamg smoothed aggregation, warm-started from the previous pressure.
+The matrix is non-symmetric (the wall rows), so the solve is BiCGStab preconditioned by
+algebraic multigrid, warm-started from the previous pressure (:mod:`isph.linear_solvers`).
 """
 
 from __future__ import annotations
 
-import time
 from dataclasses import dataclass
 
 import numba
 import numpy as np
 import scipy.sparse as sp
-import scipy.sparse.linalg as spla
 
+from .linear_solvers import make_linear_solver
 from .operators.stencil import NO_SKIP, SFDI_MIN_DETERMINANT, Stencil, sfdi_row
 from .operators.sums import ETA2_OVER_H2
 from .particles import Kind
@@ -160,52 +159,33 @@ def _assemble(offsets, indices, xij, yij, rij, w, dwdr, kind, owner, dirichlet, 
             rhs[i] = -inv_h * wall_rhs[i]
 
 
-def _hierarchy(A: sp.csr_matrix):
-    """The smoothed-aggregation AMG hierarchy of A. Local (Gershgorin) weighting of the prolongation
-    smoother: no spectral-radius estimate, a third of the set-up time for the same iterations
-    (docs/performance.md)."""
-    import pyamg
-
-    return pyamg.smoothed_aggregation_solver(A, symmetry="nonsymmetric", max_coarse=500,
-                                             smooth=("jacobi", {"weighting": "local"}))
-
-
 class PressureSolver:
-    """Assembles and solves the PPE of one step, keeping the previous pressure for warm starts."""
+    """Assembles and solves the PPE of one step; the linear solver (:mod:`isph.linear_solvers`)
+    keeps its AMG hierarchy and the previous pressure serves as warm start."""
 
     def __init__(self, rtol: float = 1e-8, max_iterations: int = 200, method: str = "bicgstab",
                  preconditioner: str = "amg", laplacian: str = "corrected", reuse_steps: int = 10,
-                 wall_rows: str = "extrapolated"):
+                 wall_rows: str = "extrapolated", backend: str = "compiled", amg_method: str = "ruge_stuben",
+                 sweeps: int = 1):
         self.laplacian = laplacian
         self.wall_rows = wall_rows
         self.rtol = rtol
-        self.reuse_steps = reuse_steps
-        self._ml = None  # (hierarchy, size, age, iterations when fresh)
-        self._ml_source = None  # the matrix the kept hierarchy was built from (for checkpoints)
         self.max_iterations = max_iterations
-        self.method = method
-        self.preconditioner = preconditioner
+        self.linear = make_linear_solver(backend, method, preconditioner, amg_method, rtol, max_iterations,
+                                         reuse_steps, sweeps)
 
     def new_step(self) -> None:
         """Age the kept AMG hierarchy by one time step."""
-        if self._ml is not None:
-            self._ml[2] += 1
+        self.linear.new_step()
 
     def state(self) -> dict | None:
-        """What a checkpoint needs to rebuild the kept hierarchy exactly: its source matrix, age and
-        iteration count (the hierarchy itself holds closures and is not stored)."""
-        if self._ml is None:
-            return None
-        return {"matrix": self._ml_source, "age": int(self._ml[2]), "iterations": self._ml[3]}
+        """What a checkpoint needs to rebuild the linear solver's state exactly (the kept
+        hierarchy's source matrix, age and iteration count; the hierarchy itself is rebuilt)."""
+        return self.linear.state()
 
     def restore(self, state: dict | None) -> None:
         """Rebuild the kept hierarchy from :meth:`state` (the set-up is deterministic)."""
-        if state is None or state.get("matrix") is None or self.preconditioner != "amg":
-            self._ml = self._ml_source = None
-            return
-        A = state["matrix"]
-        self._ml = [_hierarchy(A), A.shape[0], int(state["age"]), state["iterations"]]
-        self._ml_source = A
+        self.linear.restore(state)
 
     def assemble(self, stencil: Stencil, kind, owner, dirichlet, p_dirichlet, source, normal, wall_rhs,
                  dummy_offset, n_unknowns: int, near_surface=None, wall_force=None):
@@ -249,61 +229,40 @@ class PressureSolver:
         n = A.shape[0]
         if bnorm == 0.0:
             return np.zeros(n), SolveReport(0, 0.0, n, n_dirichlet, n_degenerate, 0.0, 0.0)
-        t0 = time.perf_counter()
-        if self.method == "direct":
-            x = spla.spsolve(A.tocsc(), b)
-            t1 = time.perf_counter()
-            res = float(np.linalg.norm(b - A @ x)) / bnorm
-            return x, SolveReport(1, res, n, n_dirichlet, n_degenerate, t1 - t0, 0.0)
-        x, report = self._krylov(A, b, x0, bnorm, fresh=False)
-        if report is None:  # the kept hierarchy did not do: build a fresh one and try again
-            x, report = self._krylov(A, b, x0, bnorm, fresh=True)
-        setup, solve_s, its, res = report
-        report = SolveReport(its, res, n, n_dirichlet, n_degenerate, setup, solve_s)
-        if not np.isfinite(res) or res > 10.0 * self.rtol:
+        x, st = self.linear.solve(A, b, x0)
+        report = SolveReport(st.iterations, st.residual, n, n_dirichlet, n_degenerate, st.setup_seconds,
+                             st.solve_seconds)
+        if not np.isfinite(st.residual) or st.residual > 10.0 * self.rtol:
             raise PressureSolveError(
-                f"pressure solve did not converge: relative residual {res:.2e} after {its} "
+                f"pressure solve did not converge: relative residual {st.residual:.2e} after {st.iterations} "
                 f"iterations (tolerance {self.rtol:.1e}, limit {self.max_iterations})",
                 residual=np.nan_to_num(b - A @ x, nan=np.inf),
             )
         return x, report
 
-    def _krylov(self, A, b, x0, bnorm, fresh: bool):
-        """One preconditioned Krylov solve. Returns (x, (setup_s, solve_s, iterations, residual)), or
-        (x, None) when a kept (not fresh) hierarchy failed or needed far more iterations than when new.
 
-        The AMG hierarchy of a previous step is a good preconditioner for the next matrix (same
-        size: Dirichlet rows stay in the system as scaled identity rows), so it is kept for up to
-        ``reuse_steps`` steps (counted by :meth:`new_step`; the extra solves of a step's tension
-        passes always reuse it).
-        """
-        t0 = time.perf_counter()
-        M = None
-        if self.preconditioner == "amg":
-            kept = self._ml
-            if fresh or kept is None or kept[1] != A.shape[0] or kept[2] >= self.reuse_steps:
-                self._ml = kept = [_hierarchy(A), A.shape[0], 0, None]
-                self._ml_source = A
-                fresh = True
-            M = kept[0].aspreconditioner(cycle="V")
-        t1 = time.perf_counter()
-        iterations = [0]
+@numba.njit(cache=True)
+def _fix_rows(indptr, indices, data, rhs, rows, values, diag):
+    for r in range(rows.shape[0]):
+        i = rows[r]
+        for k in range(indptr[i], indptr[i + 1]):
+            data[k] = diag if indices[k] == i else 0.0
+        rhs[i] = diag * values[r]
 
-        def count(_):
-            iterations[0] += 1
 
-        krylov = spla.bicgstab if self.method == "bicgstab" else spla.gmres
-        kwargs = dict(x0=x0, rtol=self.rtol, atol=0.0, maxiter=self.max_iterations, M=M, callback=count)
-        if self.method == "gmres":
-            kwargs["callback_type"] = "pr_norm"
-        x, info = krylov(A, b, **kwargs)
-        t2 = time.perf_counter()
-        res = float(np.linalg.norm(b - A @ x)) / bnorm
-        converged = info == 0 and np.isfinite(res) and res <= 10.0 * self.rtol
-        if self.preconditioner == "amg":
-            if fresh:
-                self._ml[3] = iterations[0]
-            elif not converged or iterations[0] > 2 * self._ml[3] + 5:
-                self._ml = self._ml_source = None
-                return x, None
-        return x, (t1 - t0, t2 - t1, iterations[0], res)
+def fix_rows(A: sp.csr_matrix, b: np.ndarray, rows: np.ndarray, values: np.ndarray, diag: float) -> None:
+    """Turn rows of an assembled system into Dirichlet rows diag * p_i = diag * value, in place
+    (same sparsity; every assembled row holds its diagonal slot)."""
+    rows = np.asarray(rows, dtype=np.int64)
+    _fix_rows(A.indptr, A.indices, A.data, b, rows, np.broadcast_to(np.asarray(values, float), rows.shape).copy(),
+              float(diag))
+
+
+def unconstrained_pressure(A_rows: sp.csr_matrix, b_rows: np.ndarray, rows: np.ndarray, p: np.ndarray) -> np.ndarray:
+    """The pressure row i of the unconstrained system would give particle i with its neighbours'
+    pressures p fixed (one Jacobi update): (b_i - sum_{j != i} a_ij p_j) / a_ii, for ``A_rows``, the
+    original rows ``rows`` of the matrix (as a CSR block of len(rows) rows)."""
+    diag = A_rows[np.arange(len(rows)), rows].A1 if len(rows) else np.zeros(0)
+    off = A_rows @ p - diag * p[rows]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return np.where(diag != 0.0, (b_rows - off) / diag, 0.0)

@@ -76,9 +76,9 @@ def next_dt(case: Case, max_speed: float) -> float:
 
 
 def _land_on(remaining: float, dt: float) -> float:
-    """The step that reaches the end time without a sliver: the PPE sources scale as 1/dt and
-    1/dt^2, so a last step of a small fraction of dt gives a pressure field far off the others.
-    Within two steps of the end the remainder is split evenly."""
+    """The step that reaches the end time without a sliver: within two steps of the end the
+    remainder is split evenly. (A shortened step keeps the chosen dt as the time scale of its
+    PPE error terms, Model.ppe_source, so its pressure is that of a full step.)"""
     if remaining <= dt:
         return remaining
     if remaining < 2.0 * dt:
@@ -259,7 +259,8 @@ def run_case(case: Case, out_dir: Path, progress: bool = True, resume: bool = Fa
         with _StopRequest() as stop:
             while state.t < t_end * (1.0 - 1e-12):
                 t, n = state.t, state.n
-                dt = _land_on(t_end - t, next_dt(case, state.speed))
+                nominal = next_dt(case, state.speed)
+                dt = _land_on(t_end - t, nominal)
                 if dt < case.time.dt_min and t_end - t > case.time.dt_min:
                     idx, pos = _fastest(ps)
                     failed = StepCheck("time step collapsed", f"dt = {dt:.3e} s < time.dt_min = "
@@ -270,7 +271,7 @@ def run_case(case: Case, out_dir: Path, progress: bool = True, resume: bool = Fa
                 before = (ps.x.copy(), ps.u.copy(), ps.p.copy())
                 motion.before_step(ps, t, dt)
                 try:
-                    report = step(ps, model, dt, timer)
+                    report = step(ps, model, dt, timer, tau=nominal)
                 except PressureSolveError as exc:  # raised before the step changed the fluid
                     worst = np.argsort(-np.abs(exc.residual))[:_NAMED] if exc.residual is not None \
                         else np.zeros(0, dtype=int)

@@ -28,6 +28,7 @@ from .operators.sums import divergence, kernel_sum, viscous_acceleration
 from .particles import ParticleSet
 from .pressure import PressureSolver, SolveReport
 from .shifting import shift_particles
+from .tension import TensionRelease
 from .walls import (
     divergence_velocity, dry_walls, dummy_pressure_offset, fill_dummy_pressure, keep_off_walls, pressure_stencil,
     wall_fluid_reference, wall_neumann_rhs,
@@ -77,18 +78,21 @@ class Model:
     shifting_velocity_correction: bool = False
     collisions: bool = True
     tension_passes: int = 2
+    tension_release: str = "carry"
     viscous_positions: str = "intermediate"
     collision_distance: float = 0.8
     restitution: float = 0.2
     n0: float = field(init=False)
     rho_ref: float = field(init=False)
     wall_fluid_reference: float = field(init=False)
+    tension: TensionRelease = field(init=False)
 
     def __post_init__(self):
         self.gravity = np.asarray(self.gravity, dtype=np.float64)
         self.n0 = reference_number_density(self.kernel, self.dx, self.h)
         self.rho_ref = self.rho0 * self.dx * self.dx * self.n0
         self.wall_fluid_reference = wall_fluid_reference(self.kernel, self.dx, self.h)
+        self.tension = TensionRelease(self.tension_release, self.tension_passes)
 
     @classmethod
     def from_case(cls, case) -> "Model":
@@ -99,7 +103,7 @@ class Model:
             dx=res.dx, h=res.dx * res.h_over_dx, kernel=get_kernel(res.kernel), scheme=get_scheme(sol.scheme),
             detector=make_detector(fs.detector, fs.beta1, fs.beta2, fs.a_f, fs.d_c),
             pressure=PressureSolver(ppe.rtol, ppe.max_iterations, ppe.solver, ppe.preconditioner, ppe.laplacian,
-                                    ppe.amg_reuse, sol.walls.pressure),
+                                    ppe.amg_reuse, sol.walls.pressure, ppe.backend, ppe.amg, ppe.smoothing_sweeps),
             alpha=ppe.alpha, blend=ppe.blend, surface_pressure=fs.pressure,
             density_invariance=ppe.density_invariance, wet_fraction=sol.walls.wet_fraction,
             wall_clearance=sol.walls.clearance, wall_pressure=sol.walls.pressure,
@@ -109,6 +113,7 @@ class Model:
             shifting_speed=sol.shifting.speed, shifting_velocity_correction=sol.shifting.velocity_correction,
             collisions=sol.collisions.enabled,
             collision_distance=sol.collisions.distance, tension_passes=fs.tension_passes,
+            tension_release=fs.tension_release,
             restitution=sol.collisions.restitution, viscous_positions=sol.viscous_positions,
         )
 
@@ -139,8 +144,17 @@ class StepReport:
     ppe_iterations: int = 0  # Krylov iterations of all the step's solves
 
 
-def step(ps: ParticleSet, model: Model, dt: float, timer: StageTimer) -> StepReport:
-    """Advance the particles by one projection step of length dt, in place."""
+def step(ps: ParticleSet, model: Model, dt: float, timer: StageTimer, tau: float | None = None) -> StepReport:
+    """Advance the particles by one projection step of length dt, in place.
+
+    ``tau``: the step the time-step control chose, when dt is shorter (the last step, cut to land
+    on t_end). The prediction and the PPE are then those of a full step of tau and only the
+    update advances by dt: eq. (11)'s sources remove the inherited divergence and density error
+    within the step, as 1/dt and 1/dt^2, and a step of dt/10 gave wall pressures 12-100 times
+    those of a full step (docs/solver-notes.md). So the pressure of a shortened step is the
+    pressure of the flow at that time, like that of any other step.
+    """
+    dt_p = tau if tau is not None and tau > dt else dt
     nf, nu_ = ps.n_fluid, ps.n_unknowns
     volume = ps.m / model.rho0
     u_n = ps.u[:nf].copy()
@@ -151,22 +165,22 @@ def step(ps: ParticleSet, model: Model, dt: float, timer: StageTimer) -> StepRep
             st_n = Stencil.build(ps.x, volume, model.h, model.kernel)
         with timer("operators"):
             visc = viscous_acceleration(st_n, ps.u, model.nu, nf)
-            u_star[:nf] = u_n + (model.gravity[None, :] + visc) * dt
-            x_star[:nf] += u_star[:nf] * dt
+            u_star[:nf] = u_n + (model.gravity[None, :] + visc) * dt_p
+            x_star[:nf] += u_star[:nf] * dt_p
         with timer("neighbours"):
             st = Stencil.build(x_star, volume, model.h, model.kernel)
-    else:  # eq. (14) on the neighbour list at r* = r_n + (u_n + g dt) dt: one search per step
-        x_star[:nf] += (u_n + model.gravity[None, :] * dt) * dt
+    else:  # eq. (14) on the neighbour list at r* = r_n + (u_n + g dt_p) dt_p: one search per step
+        x_star[:nf] += (u_n + model.gravity[None, :] * dt_p) * dt_p
         with timer("neighbours"):
             st = Stencil.build(x_star, volume, model.h, model.kernel)
         with timer("operators"):
             visc = viscous_acceleration(st, ps.u, model.nu, nf)
-            u_star[:nf] = u_n + (model.gravity[None, :] + visc) * dt
-            x_star[:nf] += visc * dt * dt
+            u_star[:nf] = u_n + (model.gravity[None, :] + visc) * dt_p
+            x_star[:nf] += visc * dt_p * dt_p
     with timer("operators"):
         rho_star = kernel_sum(st, ps.m, nf)
         dry = dry_walls(st, ps, model.wall_fluid_reference, model.wet_fraction)
-        u_div = divergence_velocity(st, ps, u_star, model.gravity, dt, model.divergence_velocity, dry)
+        u_div = divergence_velocity(st, ps, u_star, model.gravity, dt_p, model.divergence_velocity, dry)
         # dry walls count as air: no neighbours in the divergence (a surge running over a dry,
         # resting bed would otherwise read the bed as a velocity jump), nor for the detector
         # (the toe of a surge over a dry bed is a surface particle)
@@ -182,7 +196,7 @@ def step(ps: ParticleSet, model: Model, dt: float, timer: StageTimer) -> StepRep
                                               model.rho0 * float(np.linalg.norm(model.gravity)) * model.dx)
         source = np.zeros(nu_)
         truncated = near_surface(st, surface.flags)
-        source[:nf] = model.ppe_source(div_u, rho_star, dt, truncated)
+        source[:nf] = model.ppe_source(div_u, rho_star, dt_p, truncated)
         wall_rhs = np.zeros(nu_)
         wall_rhs[nf:] = wall_neumann_rhs(ps, model.gravity, model.rho0)
         offset = dummy_pressure_offset(ps, model.gravity, model.rho0)
@@ -190,34 +204,40 @@ def step(ps: ParticleSet, model: Model, dt: float, timer: StageTimer) -> StepRep
         wall_force[nf:] = model.rho0 * (model.gravity[None, :] - ps.a_wall[ps.wall])
         A, b, degenerate = model.pressure.assemble(st_p, ps.kind, ps.owner, dirichlet, p_dirichlet, source,
                                                    ps.normal, wall_rhs, offset, nu_, truncated, wall_force)
+        # fluid next to the surface that may be released from tension (isph.tension)
+        candidates = truncated & ~dirichlet[:nf]
+        diag = 1.0 / (model.h * model.h)
+        released = model.tension.start(A, b, candidates, ps.released, diag)
+    n_fixed = int(np.count_nonzero(dirichlet | degenerate))
+    n_degenerate = int(np.count_nonzero(degenerate))
     with timer("ppe_solve"):
         model.pressure.new_step()
-        n_dir = int(np.count_nonzero(dirichlet | degenerate))
-        p_unk, report = model.pressure.solve(A, b, ps.p[:nu_], n_dir, int(np.count_nonzero(degenerate)))
+        p_unk, report = model.pressure.solve(A, b, ps.p[:nu_], n_fixed + int(np.count_nonzero(released)),
+                                             n_degenerate)
     n_solves, n_iterations = 1, report.iterations
-    for _ in range(model.tension_passes):
-        # no tension next to the surface: fluid there that the solve put under negative pressure
-        # is released to p = 0 (an active-set step of the unilateral condition p >= 0)
-        released = truncated & ~dirichlet[:nf] & (p_unk[:nf] < 0.0)
-        if not released.any():
+    for _ in range(model.tension.passes):
+        negative = model.tension.new_negatives(p_unk, candidates, released)
+        if not negative.any():
             break
         with timer("ppe_assembly"):
-            dirichlet[:nf] |= released
-            p_dirichlet[:nf][released] = 0.0
-            A, b, degenerate = model.pressure.assemble(st_p, ps.kind, ps.owner, dirichlet, p_dirichlet, source,
-                                                       ps.normal, wall_rhs, offset, nu_, truncated, wall_force)
+            released |= negative
+            model.tension.release(A, b, np.flatnonzero(negative), diag)
         with timer("ppe_solve"):
-            n_dir = int(np.count_nonzero(dirichlet | degenerate))
-            p_unk, report = model.pressure.solve(A, b, p_unk, n_dir, int(np.count_nonzero(degenerate)))
+            p_unk, report = model.pressure.solve(A, b, p_unk, n_fixed + int(np.count_nonzero(released)),
+                                                 n_degenerate)
         n_solves += 1
         n_iterations += report.iterations
+    carried = model.tension.finish(released, p_unk)
     with timer("operators"):
         p = np.empty(ps.n)
         p[:nu_] = p_unk
         fill_dummy_pressure(p, ps, offset)
         grad = model.scheme.prepare(st_p, nf)
         grad_p = grad.gradient(p)
-        u_new = u_star[:nf] - (dt / model.rho0) * grad_p
+        if dt_p == dt:
+            u_new = u_star[:nf] - (dt / model.rho0) * grad_p
+        else:  # a shortened step: the full step's accelerations, over dt
+            u_new = u_n + (dt / dt_p) * (u_star[:nf] - u_n) - (dt / model.rho0) * grad_p
         if model.collisions:
             collide(st_p, u_new, nf, model.dx, model.collision_distance, model.restitution)
         ps.x[:nf] += 0.5 * (u_n + u_new) * dt
@@ -231,6 +251,8 @@ def step(ps: ParticleSet, model: Model, dt: float, timer: StageTimer) -> StepRep
         ps.grad_p[:nf] = grad_p
         ps.free_surface[:] = False
         ps.free_surface[:nf] = surface.flags
+        ps.released[:] = False
+        ps.released[:nf] = carried
     speed = float(np.sqrt((ps.u[:nf] ** 2).sum(axis=1)).max()) if nf else 0.0
     return StepReport(report, int(np.count_nonzero(surface.flags)), grad.n_fallback, n_guarded, speed, n_solves,
                       n_iterations)

@@ -1,0 +1,459 @@
+"""Algebraic multigrid for the PPE: pyamg builds the hierarchy, Numba runs the solve.
+
+pyamg's set-up (strength of connection, splitting or aggregation, interpolation, Galerkin
+products) is compiled C++ and worth keeping; its solve phase is a Python recursion calling
+one C++ routine per smoothing sweep, wrapped by scipy's Python Krylov loop. At the sizes of a
+laptop run (1e4-1e5 unknowns) that Python overhead is as large as the arithmetic, and all of
+it runs on one core. Here the hierarchy is copied once into flat arrays and the whole
+preconditioned BiCGStab - V-cycles included - runs in one compiled call:
+
+* V-cycle as pyamg's (presmooth, restrict the residual, recurse, prolong, postsmooth; an
+  exact coarsest solve by LU), with symmetric Gauss-Seidel sweeps;
+* the sweeps are *hybrid* Gauss-Seidel (Gauss-Seidel inside each of a fixed number of
+  row blocks, Jacobi across block boundaries, as hypre's hybrid smoother), so the blocks
+  run on separate threads; the block count does not depend on the number of threads, so a
+  run gives the same bits on 1 or 2 threads;
+* matrix-vector products row-parallel, dot products in fixed blocks (deterministic sums).
+
+The fine level always uses the current matrix (smoothing and residuals), even when the
+coarse levels come from a hierarchy built a few steps earlier: kept hierarchies then lose
+little (docs/performance.md).
+
+AMG methods (``solver.ppe.amg``) are a registry of pyamg set-ups: ``ruge_stuben``
+(classical AMG) and ``smoothed_aggregation``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Callable
+
+import warnings
+
+import numba
+import numpy as np
+import scipy.linalg as sla
+import scipy.sparse as sp
+
+#: indices are cast to unsigned in the hot loops: Numba then skips its negative-index
+#: wrap-around test, which made a CSR product 2x slower than scipy's
+U = numba.uint64
+
+#: rows per smoothing block at the least; a level smaller than 2 blocks is smoothed serially
+MIN_BLOCK_ROWS = 2048
+#: number of row blocks of the hybrid Gauss-Seidel smoother and of the blocked dot products
+N_BLOCKS = 8
+
+
+def _ruge_stuben(A: sp.csr_matrix, max_coarse: int):
+    import pyamg
+
+    return pyamg.ruge_stuben_solver(A, max_coarse=max_coarse, keep=False)
+
+
+def _smoothed_aggregation(A: sp.csr_matrix, max_coarse: int):
+    """Local (Gershgorin) weighting of the prolongation smoother: no spectral-radius estimate,
+    a third of the set-up time for the same iterations (docs/performance.md)."""
+    import pyamg
+
+    return pyamg.smoothed_aggregation_solver(A, symmetry="nonsymmetric", max_coarse=max_coarse,
+                                             smooth=("jacobi", {"weighting": "local"}))
+
+
+#: name -> pyamg set-up; a new AMG method is one function and one line here
+AMG_METHODS: dict[str, Callable] = {"ruge_stuben": _ruge_stuben, "smoothed_aggregation": _smoothed_aggregation}
+
+
+def build_pyamg(A: sp.csr_matrix, method: str, max_coarse: int = 300):
+    """The pyamg hierarchy of ``A`` by the registered ``method``."""
+    try:
+        setup = AMG_METHODS[method]
+    except KeyError:
+        raise ValueError(f"unknown AMG method {method!r}; expected one of {', '.join(AMG_METHODS)}") from None
+    return setup(A, max_coarse)
+
+
+def _blocks(n: int) -> np.ndarray:
+    """Row-block boundaries of a level of n rows (fixed by n alone)."""
+    nb = max(1, min(N_BLOCKS, n // MIN_BLOCK_ROWS))
+    return np.linspace(0, n, nb + 1).astype(np.int64)
+
+
+def _flatten(mats: list[sp.csr_matrix]):
+    """Concatenate CSR matrices: (ptr, idx, val, ptr_start, nnz_start)."""
+    ptr_start = np.zeros(len(mats) + 1, dtype=np.int64)
+    nnz_start = np.zeros(len(mats) + 1, dtype=np.int64)
+    for k, m in enumerate(mats):
+        ptr_start[k + 1] = ptr_start[k] + m.shape[0] + 1
+        nnz_start[k + 1] = nnz_start[k] + m.nnz
+    ptr = np.zeros(max(ptr_start[-1], 1), dtype=np.int64)
+    idx = np.zeros(max(nnz_start[-1], 1), dtype=np.int32)
+    val = np.zeros(max(nnz_start[-1], 1))
+    for k, m in enumerate(mats):
+        ptr[ptr_start[k]:ptr_start[k + 1]] = m.indptr
+        idx[nnz_start[k]:nnz_start[k + 1]] = m.indices
+        val[nnz_start[k]:nnz_start[k + 1]] = m.data
+    return ptr, idx, val, ptr_start, nnz_start
+
+
+@dataclass
+class Hierarchy:
+    """A multigrid hierarchy in flat arrays for the compiled cycle.
+
+    Level 0 holds no matrix of its own: the current matrix is passed to every solve. Levels
+    1..L-1 hold A_l; transfer k maps level k+1 to k (P_k) and back (R_k); the coarsest level
+    is solved by LU factors (``lu``, ``piv``).
+    """
+
+    n_levels: int
+    sizes: np.ndarray  # (L,) rows per level
+    vec_start: np.ndarray  # (L+1,) offsets of each level's vectors in the work arrays
+    a: tuple  # coarse matrices A_1..A_{L-1}, flattened (ptr, idx, val, ptr_start, nnz_start)
+    p: tuple  # prolongations P_0..P_{L-2}
+    r: tuple  # restrictions R_0..R_{L-2}
+    blocks: np.ndarray  # concatenated block boundaries of every level
+    block_start: np.ndarray  # (L+1,) offsets into blocks
+    lu: np.ndarray
+    piv: np.ndarray
+    method: str
+    fresh_iterations: int | None = None  # iterations of the first solve with it
+    age: int = 0  # steps since it was built
+
+    @classmethod
+    def from_matrix(cls, A: sp.csr_matrix, method: str, max_coarse: int = 300) -> "Hierarchy":
+        ml = build_pyamg(A, method, max_coarse)
+        levels = ml.levels
+        sizes = np.array([lvl.A.shape[0] for lvl in levels], dtype=np.int64)
+        vec_start = np.concatenate([[0], np.cumsum(sizes)]).astype(np.int64)
+        coarse_mats = [sp.csr_matrix(lvl.A) for lvl in levels[1:]]
+        for m in coarse_mats:
+            m.sort_indices()
+        P = [sp.csr_matrix(lvl.P) for lvl in levels[:-1]]
+        R = [sp.csr_matrix(lvl.R) for lvl in levels[:-1]]
+        blocks = [_blocks(int(n)) for n in sizes]
+        block_start = np.concatenate([[0], np.cumsum([len(b) for b in blocks])]).astype(np.int64)
+        dense = levels[-1].A.toarray() if len(levels) > 1 else A.toarray()
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", sla.LinAlgWarning)
+            lu, piv = sla.lu_factor(dense, check_finite=False)
+        piv = piv.astype(np.int64)
+        if not np.all(np.isfinite(lu)) or np.min(np.abs(np.diag(lu))) <= 1e-12 * np.max(np.abs(np.diag(lu))):
+            # a singular coarsest level (an aggregate of decoupled rows): its pseudo-inverse, as pyamg
+            lu, piv = np.linalg.pinv(dense), np.full(1, -1, dtype=np.int64)
+        return cls(len(levels), sizes, vec_start, _flatten(coarse_mats), _flatten(P), _flatten(R),
+                   np.concatenate(blocks), block_start, lu, piv, method)
+
+
+# ---------------------------------------------------------------------------------------------
+# compiled kernels
+
+
+@numba.njit(cache=True)
+def _spmv_rows(ptr, idx, val, p0, z0, lo, hi, x, x0, y, y0, beta):
+    """y[y0+i] = beta * y[y0+i] + (M x[x0:])_i for rows lo <= i < hi of the CSR matrix M at (p0, z0)."""
+    for i in range(lo, hi):
+        s = 0.0
+        for k in range(ptr[U(p0 + i)], ptr[U(p0 + i + 1)]):
+            q = U(z0 + k)
+            s += val[q] * x[U(x0 + idx[q])]
+        if beta == 0.0:
+            y[U(y0 + i)] = s
+        else:
+            y[U(y0 + i)] = beta * y[U(y0 + i)] + s
+
+
+@numba.njit(cache=True, parallel=True)
+def _spmv_blocks(ptr, idx, val, p0, z0, n, x, x0, y, y0, beta):
+    for c in numba.prange(N_BLOCKS):
+        _spmv_rows(ptr, idx, val, p0, z0, n * c // N_BLOCKS, n * (c + 1) // N_BLOCKS, x, x0, y, y0, beta)
+
+
+@numba.njit(cache=True)
+def _spmv_sub(ptr, idx, val, p0, z0, n, x, x0, y, y0, beta):
+    """y[y0:y0+n] = beta * y[...] + M x[x0:]; row blocks on threads when the level is large."""
+    if n >= N_BLOCKS * MIN_BLOCK_ROWS // 2:
+        _spmv_blocks(ptr, idx, val, p0, z0, n, x, x0, y, y0, beta)
+    else:
+        _spmv_rows(ptr, idx, val, p0, z0, 0, n, x, x0, y, y0, beta)
+
+
+@numba.njit(cache=True)
+def _residual_rows(ptr, idx, val, p0, z0, lo, hi, x, b, r, o):
+    for i in range(lo, hi):
+        s = 0.0
+        for k in range(ptr[U(p0 + i)], ptr[U(p0 + i + 1)]):
+            q = U(z0 + k)
+            s += val[q] * x[U(o + idx[q])]
+        r[U(o + i)] = b[U(o + i)] - s
+
+
+@numba.njit(cache=True, parallel=True)
+def _residual_blocks(ptr, idx, val, p0, z0, n, x, b, r, o):
+    for c in numba.prange(N_BLOCKS):
+        _residual_rows(ptr, idx, val, p0, z0, n * c // N_BLOCKS, n * (c + 1) // N_BLOCKS, x, b, r, o)
+
+
+@numba.njit(cache=True)
+def _residual_sub(ptr, idx, val, p0, z0, n, x, b, r, o):
+    """r = b - A x on a level's slice at offset o."""
+    if n >= N_BLOCKS * MIN_BLOCK_ROWS // 2:
+        _residual_blocks(ptr, idx, val, p0, z0, n, x, b, r, o)
+    else:
+        _residual_rows(ptr, idx, val, p0, z0, 0, n, x, b, r, o)
+
+
+@numba.njit(cache=True)
+def _gs_block(ptr, idx, val, p0, z0, x, b, o, lo, hi, xold, hybrid, backward):
+    """A Gauss-Seidel sweep over rows lo..hi-1; with ``hybrid``, values of rows outside the block
+    are taken from ``xold`` (before the sweep)."""
+    for s in range(hi - lo):
+        i = hi - 1 - s if backward else lo + s
+        diag = 0.0
+        acc = b[U(o + i)]
+        for k in range(ptr[U(p0 + i)], ptr[U(p0 + i + 1)]):
+            q = U(z0 + k)
+            j = idx[q]
+            a = val[q]
+            if j == i:
+                diag += a
+            elif hybrid and (j < lo or j >= hi):
+                acc -= a * xold[U(o + j)]
+            else:
+                acc -= a * x[U(o + j)]
+        if diag != 0.0:
+            x[U(o + i)] = acc / diag
+
+
+@numba.njit(cache=True, parallel=True)
+def _gs_blocks(ptr, idx, val, p0, z0, x, b, o, blocks, b0, nb, xold, backward):
+    for blk in numba.prange(nb):
+        _gs_block(ptr, idx, val, p0, z0, x, b, o, blocks[b0 + blk], blocks[b0 + blk + 1], xold, True, backward)
+
+
+@numba.njit(cache=True)
+def _hybrid_gs(ptr, idx, val, p0, z0, n, x, b, o, blocks, b0, nb, xold, backward):
+    """One hybrid Gauss-Seidel sweep: Gauss-Seidel within each row block, the values of other
+    blocks from before the sweep, so that blocks are independent and run in parallel; one
+    block is plain Gauss-Seidel."""
+    if nb == 1:
+        _gs_block(ptr, idx, val, p0, z0, x, b, o, 0, n, xold, False, backward)
+        return
+    for i in range(n):
+        xold[o + i] = x[o + i]
+    _gs_blocks(ptr, idx, val, p0, z0, x, b, o, blocks, b0, nb, xold, backward)
+
+
+@numba.njit(cache=True)
+def _lu_solve(lu, piv, rhs, out, o):
+    """out[o:o+n] = A^-1 rhs[o:o+n] from LAPACK getrf factors (or, when piv[0] < 0, ``lu`` is the
+    pseudo-inverse itself)."""
+    n = lu.shape[0]
+    if piv[0] < 0:
+        for i in range(n):
+            s = 0.0
+            for k in range(n):
+                s += lu[i, k] * rhs[o + k]
+            out[o + i] = s
+        return
+    y = rhs[o:o + n].copy()
+    for i in range(n):
+        j = piv[i]
+        if j != i:
+            t = y[i]
+            y[i] = y[j]
+            y[j] = t
+    for i in range(n):
+        s = y[i]
+        for k in range(i):
+            s -= lu[i, k] * y[k]
+        y[i] = s
+    for i in range(n - 1, -1, -1):
+        s = y[i]
+        for k in range(i + 1, n):
+            s -= lu[i, k] * y[k]
+        y[i] = s / lu[i, i]
+    out[o:o + n] = y
+
+
+@numba.njit(cache=True)
+def _level_matrix(lvl, f_ptr, f_idx, f_val, a_ptr, a_idx, a_val, a_ps, a_zs):
+    """(ptr, idx, val, p0, z0) of level lvl: the current fine matrix at level 0."""
+    if lvl == 0:
+        return f_ptr, f_idx, f_val, 0, 0
+    return a_ptr, a_idx, a_val, a_ps[lvl - 1], a_zs[lvl - 1]
+
+
+@numba.njit(cache=True)
+def _smooth(ptr, idx, val, p0, z0, n, x, b, o, blocks, b0, nb, xold, sweeps, post):
+    """``sweeps`` alternating sweeps, forward first (2 = pyamg's symmetric Gauss-Seidel, pre and
+    post); an odd count post-smooths backward first (1 = forward before, backward after)."""
+    flip = post and sweeps % 2 == 1
+    for s in range(sweeps):
+        _hybrid_gs(ptr, idx, val, p0, z0, n, x, b, o, blocks, b0, nb, xold, (s % 2 == 1) != flip)
+
+
+@numba.njit(cache=True)
+def _vcycle(f_ptr, f_idx, f_val, rhs, out, n_levels, sizes, vs, a_ptr, a_idx, a_val, a_ps, a_zs,
+            p_ptr, p_idx, p_val, p_ps, p_zs, r_ptr, r_idx, r_val, r_ps, r_zs, blocks, bs, lu, piv,
+            sweeps, xw, bw, rw, xold):
+    """out = M^-1 rhs by one V-cycle from a zero initial guess (pyamg's cycle, symmetric
+    Gauss-Seidel pre- and post-smoothing with ``sweeps`` sweeps each)."""
+    n0 = sizes[0]
+    for i in range(n0):
+        bw[i] = rhs[i]
+    L = n_levels
+    for lvl in range(L - 1):
+        o = vs[lvl]
+        n = sizes[lvl]
+        for i in range(n):
+            xw[o + i] = 0.0
+        ptr, idx, val, p0, z0 = _level_matrix(lvl, f_ptr, f_idx, f_val, a_ptr, a_idx, a_val, a_ps, a_zs)
+        nb = bs[lvl + 1] - bs[lvl] - 1
+        _smooth(ptr, idx, val, p0, z0, n, xw, bw, o, blocks, bs[lvl], nb, xold, sweeps, False)
+        _residual_sub(ptr, idx, val, p0, z0, n, xw, bw, rw, o)
+        # b_{l+1} = R_l r_l
+        _spmv_sub(r_ptr, r_idx, r_val, r_ps[lvl], r_zs[lvl], sizes[lvl + 1], rw, o, bw, vs[lvl + 1], 0.0)
+    if L == 1:
+        _lu_solve(lu, piv, bw, xw, 0)
+    else:
+        _lu_solve(lu, piv, bw, xw, vs[L - 1])
+    for lvl in range(L - 2, -1, -1):
+        o = vs[lvl]
+        # x_l += P_l x_{l+1}
+        _spmv_sub(p_ptr, p_idx, p_val, p_ps[lvl], p_zs[lvl], sizes[lvl], xw, vs[lvl + 1], xw, o, 1.0)
+        ptr, idx, val, p0, z0 = _level_matrix(lvl, f_ptr, f_idx, f_val, a_ptr, a_idx, a_val, a_ps, a_zs)
+        nb = bs[lvl + 1] - bs[lvl] - 1
+        _smooth(ptr, idx, val, p0, z0, sizes[lvl], xw, bw, o, blocks, bs[lvl], nb, xold, sweeps, True)
+    for i in range(n0):
+        out[i] = xw[i]
+
+
+@numba.njit(cache=True)
+def _dot(a, b):
+    """Dot product summed in fixed blocks, in order (the same bits on any number of threads)."""
+    n = a.shape[0]
+    t = 0.0
+    for blk in range(N_BLOCKS):
+        s = 0.0
+        for i in range(n * blk // N_BLOCKS, n * (blk + 1) // N_BLOCKS):
+            s += a[U(i)] * b[U(i)]
+        t += s
+    return t
+
+
+@numba.njit(cache=True)
+def _axpby(y, a, x, b, z):
+    """y = a x + b z."""
+    for i in range(y.shape[0]):
+        y[i] = a * x[i] + b * z[i]
+
+
+@numba.njit(cache=True)
+def _bicgstab(f_ptr, f_idx, f_val, b, x, rtol, maxiter, n_levels, sizes, vs, a_ptr, a_idx, a_val, a_ps,
+              a_zs, p_ptr, p_idx, p_val, p_ps, p_zs, r_ptr, r_idx, r_val, r_ps, r_zs, blocks, bs, lu, piv,
+              sweeps):
+    """Right-preconditioned BiCGStab (van der Vorst 1992) with one V-cycle per preconditioner
+    application. x (the initial guess) is overwritten. Returns (iterations, relative residual);
+    the residual is recomputed from x at the end."""
+    n = b.shape[0]
+    total = vs[n_levels]
+    xw = np.zeros(total)
+    bw = np.zeros(total)
+    rw = np.zeros(total)
+    xold = np.zeros(total)
+    r = np.empty(n)
+    _residual_sub(f_ptr, f_idx, f_val, 0, 0, n, x, b, r, 0)
+    bnorm = np.sqrt(_dot(b, b))
+    if bnorm == 0.0:
+        for i in range(n):
+            x[i] = 0.0
+        return 0, 0.0
+    rnorm = np.sqrt(_dot(r, r))
+    if rnorm <= rtol * bnorm:
+        return 0, rnorm / bnorm
+    rhat = r.copy()
+    p = np.zeros(n)
+    v = np.zeros(n)
+    phat = np.empty(n)
+    shat = np.empty(n)
+    s = np.empty(n)
+    t = np.empty(n)
+    rho_old = 1.0
+    alpha = 1.0
+    omega = 1.0
+    it = 0
+    while it < maxiter:
+        it += 1
+        rho = _dot(rhat, r)
+        if rho == 0.0 or not np.isfinite(rho):
+            break
+        if it == 1:
+            for i in range(n):
+                p[i] = r[i]
+        else:
+            beta = (rho / rho_old) * (alpha / omega)
+            for i in range(n):
+                p[i] = r[i] + beta * (p[i] - omega * v[i])
+        _vcycle(f_ptr, f_idx, f_val, p, phat, n_levels, sizes, vs, a_ptr, a_idx, a_val, a_ps, a_zs, p_ptr,
+                p_idx, p_val, p_ps, p_zs, r_ptr, r_idx, r_val, r_ps, r_zs, blocks, bs, lu, piv, sweeps, xw, bw,
+                rw, xold)
+        _spmv_sub(f_ptr, f_idx, f_val, 0, 0, n, phat, 0, v, 0, 0.0)
+        rv = _dot(rhat, v)
+        if rv == 0.0 or not np.isfinite(rv):
+            break
+        alpha = rho / rv
+        _axpby(s, 1.0, r, -alpha, v)
+        snorm = np.sqrt(_dot(s, s))
+        if snorm <= rtol * bnorm:
+            for i in range(n):
+                x[i] += alpha * phat[i]
+            rnorm = snorm
+            break
+        _vcycle(f_ptr, f_idx, f_val, s, shat, n_levels, sizes, vs, a_ptr, a_idx, a_val, a_ps, a_zs, p_ptr,
+                p_idx, p_val, p_ps, p_zs, r_ptr, r_idx, r_val, r_ps, r_zs, blocks, bs, lu, piv, sweeps, xw, bw,
+                rw, xold)
+        _spmv_sub(f_ptr, f_idx, f_val, 0, 0, n, shat, 0, t, 0, 0.0)
+        tt = _dot(t, t)
+        omega = _dot(t, s) / tt if tt > 0.0 else 0.0
+        for i in range(n):
+            x[i] += alpha * phat[i] + omega * shat[i]
+        _axpby(r, 1.0, s, -omega, t)
+        rnorm = np.sqrt(_dot(r, r))
+        rho_old = rho
+        if rnorm <= rtol * bnorm or omega == 0.0:
+            break
+    _residual_sub(f_ptr, f_idx, f_val, 0, 0, n, x, b, r, 0)
+    return it, np.sqrt(_dot(r, r)) / bnorm
+
+
+def _check_fine(A: sp.csr_matrix) -> sp.csr_matrix:
+    if not A.has_sorted_indices:
+        A = A.sorted_indices()
+    return A
+
+
+def bicgstab_amg(A: sp.csr_matrix, b: np.ndarray, x0: np.ndarray, hierarchy: Hierarchy, rtol: float,
+                 maxiter: int, sweeps: int = 2) -> tuple[np.ndarray, int, float]:
+    """Solve A x = b by BiCGStab preconditioned with one V-cycle of ``hierarchy`` (its coarse levels;
+    the fine level is A itself). Returns (x, iterations, relative residual ||b - A x|| / ||b||)."""
+    A = _check_fine(A)
+    if hierarchy.sizes[0] != A.shape[0]:
+        raise ValueError(f"hierarchy of {hierarchy.sizes[0]} unknowns for a matrix of {A.shape[0]}")
+    x = np.array(x0, dtype=np.float64, copy=True)
+    h = hierarchy
+    its, res = _bicgstab(A.indptr.astype(np.int64, copy=False), A.indices, A.data, np.ascontiguousarray(b, float),
+                         x, float(rtol), int(maxiter), h.n_levels, h.sizes, h.vec_start, *h.a, *h.p, *h.r,
+                         h.blocks, h.block_start, h.lu, h.piv, int(sweeps))
+    return x, int(its), float(res)
+
+
+def vcycle(A: sp.csr_matrix, hierarchy: Hierarchy, rhs: np.ndarray, sweeps: int = 2) -> np.ndarray:
+    """One V-cycle from a zero guess (for tests and benchmarks)."""
+    A = _check_fine(A)
+    h = hierarchy
+    total = int(h.vec_start[h.n_levels])
+    out = np.empty(A.shape[0])
+    _vcycle(A.indptr.astype(np.int64, copy=False), A.indices, A.data, np.ascontiguousarray(rhs, float), out,
+            h.n_levels, h.sizes, h.vec_start, *h.a, *h.p, *h.r, h.blocks, h.block_start, h.lu, h.piv, int(sweeps),
+            np.zeros(total), np.zeros(total), np.zeros(total), np.zeros(total))
+    return out

@@ -1,0 +1,252 @@
+"""Linear solvers of the PPE behind one interface, keyed by ``solver.ppe.backend``.
+
+A solver takes the assembled system A p = b and a warm start and returns the pressure and
+what it did (:class:`LinearSolveStats`). It may keep state between time steps (an AMG
+hierarchy); ``state()`` / ``restore()`` let a checkpoint rebuild that state exactly, so a
+resumed run stays bitwise identical.
+
+* ``compiled`` (default): BiCGStab preconditioned by one AMG V-cycle, the whole iteration in
+  one Numba call (:mod:`isph.amg`); the hierarchy (``solver.ppe.amg``) is built by pyamg and
+  kept while it stays good.
+* ``scipy``: scipy's BiCGStab or GMRES (``solver.ppe.solver``) with pyamg's own V-cycle as
+  preconditioner (or none), the reference implementation.
+* ``direct``: SuperLU (small cases only).
+
+Hierarchy reuse (both AMG back-ends): a hierarchy is rebuilt when it is ``reuse_steps`` steps
+old, when a solve with it needed more than ``1.5 n_fresh + 2`` iterations (``n_fresh`` the
+count of its first solve), or at once when a solve with a kept hierarchy failed (that solve
+is then repeated with a fresh one).
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+from typing import Callable
+
+import numpy as np
+import scipy.sparse as sp
+import scipy.sparse.linalg as spla
+
+from . import amg
+
+
+@dataclass(frozen=True)
+class LinearSolveStats:
+    iterations: int
+    residual: float  # relative residual ||b - A x|| / ||b||
+    setup_seconds: float
+    solve_seconds: float
+    rebuilt: bool  # a fresh AMG hierarchy was built for this solve
+
+
+class _KeptHierarchy:
+    """An AMG hierarchy kept across steps, with the bookkeeping of the reuse rule."""
+
+    def __init__(self, method: str, reuse_steps: int, build: Callable):
+        self.method = method
+        self.reuse_steps = reuse_steps
+        self._build = build
+        self.hierarchy = None
+        self.source = None  # the matrix it was built from (for checkpoints)
+        self.age = 0
+        self.fresh_iterations: int | None = None
+        self.stale = False  # set when a solve with it was slow: rebuild before the next one
+
+    def new_step(self) -> None:
+        if self.hierarchy is not None:
+            self.age += 1
+
+    def get(self, A: sp.csr_matrix, fresh: bool):
+        """(hierarchy, built now?) for a solve of A."""
+        h = self.hierarchy
+        if fresh or h is None or self.stale or self.size != A.shape[0] or self.age >= self.reuse_steps:
+            self.hierarchy, self.source, self.age, self.fresh_iterations, self.stale = self._build(A), A, 0, None, False
+            return self.hierarchy, True
+        return h, False
+
+    @property
+    def size(self) -> int:
+        return -1 if self.source is None else self.source.shape[0]
+
+    def record(self, iterations: int, fresh: bool) -> None:
+        if fresh or self.fresh_iterations is None:
+            self.fresh_iterations = iterations
+        elif iterations > 1.5 * self.fresh_iterations + 2:
+            self.stale = True
+
+    def drop(self) -> None:
+        self.hierarchy = self.source = None
+
+    def state(self) -> dict | None:
+        if self.hierarchy is None:
+            return None
+        return {"matrix": self.source, "age": int(self.age), "iterations": self.fresh_iterations,
+                "stale": bool(self.stale)}
+
+    def restore(self, state: dict | None) -> None:
+        if state is None or state.get("matrix") is None:
+            self.drop()
+            return
+        A = state["matrix"]
+        self.hierarchy, self.source = self._build(A), A
+        self.age, self.fresh_iterations = int(state["age"]), state["iterations"]
+        self.stale = bool(state.get("stale", False))
+
+
+class LinearSolver:
+    """Interface: ``solve(A, b, x0) -> (x, LinearSolveStats)``; ``new_step``, ``state``, ``restore``."""
+
+    name = ""
+
+    def __init__(self, rtol: float, max_iterations: int, **_):
+        self.rtol = rtol
+        self.max_iterations = max_iterations
+
+    def new_step(self) -> None:
+        pass
+
+    def state(self) -> dict | None:
+        return None
+
+    def restore(self, state: dict | None) -> None:
+        pass
+
+    def solve(self, A: sp.csr_matrix, b: np.ndarray, x0: np.ndarray) -> tuple[np.ndarray, LinearSolveStats]:
+        raise NotImplementedError
+
+
+class _AMGSolver(LinearSolver):
+    """Shared reuse logic: solve with the kept hierarchy, retry once with a fresh one."""
+
+    def __init__(self, rtol, max_iterations, amg_method="ruge_stuben", reuse_steps=10, **kw):
+        super().__init__(rtol, max_iterations)
+        self.kept = _KeptHierarchy(amg_method, reuse_steps, self._build)
+
+    def new_step(self) -> None:
+        self.kept.new_step()
+
+    def state(self):
+        return self.kept.state()
+
+    def restore(self, state):
+        self.kept.restore(state)
+
+    def solve(self, A, b, x0):
+        bnorm = float(np.linalg.norm(b))
+        for attempt in (False, True):
+            t0 = time.perf_counter()
+            h, fresh = self.kept.get(A, fresh=attempt)
+            t1 = time.perf_counter()
+            x, its, res = self._iterate(A, b, x0, h, bnorm)
+            t2 = time.perf_counter()
+            ok = np.isfinite(res) and res <= 10.0 * self.rtol
+            if ok or fresh:
+                self.kept.record(its, fresh)
+                return x, LinearSolveStats(its, res, t1 - t0, t2 - t1, fresh)
+            self.kept.drop()  # a kept hierarchy failed: solve again with a fresh one
+        raise AssertionError("unreachable")
+
+    def _build(self, A):
+        raise NotImplementedError
+
+    def _iterate(self, A, b, x0, h, bnorm):
+        raise NotImplementedError
+
+
+class CompiledAMGSolver(_AMGSolver):
+    """BiCGStab + V-cycle compiled in one Numba call (:mod:`isph.amg`)."""
+
+    name = "compiled"
+
+    def __init__(self, rtol, max_iterations, amg_method="ruge_stuben", reuse_steps=10, sweeps=1, **kw):
+        super().__init__(rtol, max_iterations, amg_method, reuse_steps)
+        self.sweeps = sweeps
+
+    def _build(self, A):
+        return amg.Hierarchy.from_matrix(A, self.kept.method)
+
+    def _iterate(self, A, b, x0, h, bnorm):
+        return amg.bicgstab_amg(A, b, x0, h, self.rtol, self.max_iterations, self.sweeps)
+
+
+class ScipyAMGSolver(_AMGSolver):
+    """scipy's BiCGStab or GMRES with pyamg's V-cycle (the fine level of a kept hierarchy is its
+    own, old matrix: pyamg's cycle has no way to swap it)."""
+
+    name = "scipy"
+
+    def __init__(self, rtol, max_iterations, amg_method="ruge_stuben", reuse_steps=10, krylov="bicgstab", **kw):
+        super().__init__(rtol, max_iterations, amg_method, reuse_steps)
+        self.krylov = krylov
+
+    def _build(self, A):
+        return amg.build_pyamg(A, self.kept.method)
+
+    def _iterate(self, A, b, x0, h, bnorm):
+        return _scipy_krylov(self.krylov, A, b, x0, h.aspreconditioner(cycle="V"), self.rtol, self.max_iterations,
+                             bnorm)
+
+
+class ScipyPlainSolver(LinearSolver):
+    """scipy's Krylov method without a preconditioner (``preconditioner = "none"``)."""
+
+    name = "scipy_plain"
+
+    def __init__(self, rtol, max_iterations, krylov="bicgstab", **kw):
+        super().__init__(rtol, max_iterations)
+        self.krylov = krylov
+
+    def solve(self, A, b, x0):
+        t0 = time.perf_counter()
+        x, its, res = _scipy_krylov(self.krylov, A, b, x0, None, self.rtol, self.max_iterations,
+                                    float(np.linalg.norm(b)))
+        return x, LinearSolveStats(its, res, 0.0, time.perf_counter() - t0, False)
+
+
+class DirectSolver(LinearSolver):
+    """SuperLU (small cases only)."""
+
+    name = "direct"
+
+    def solve(self, A, b, x0):
+        t0 = time.perf_counter()
+        x = spla.spsolve(A.tocsc(), b)
+        t1 = time.perf_counter()
+        res = float(np.linalg.norm(b - A @ x)) / max(float(np.linalg.norm(b)), 1e-300)
+        return x, LinearSolveStats(1, res, t1 - t0, 0.0, False)
+
+
+def _scipy_krylov(krylov, A, b, x0, M, rtol, maxiter, bnorm):
+    iterations = [0]
+
+    def count(_):
+        iterations[0] += 1
+
+    fn = spla.bicgstab if krylov == "bicgstab" else spla.gmres
+    kwargs = dict(x0=x0, rtol=rtol, atol=0.0, maxiter=maxiter, M=M, callback=count)
+    if krylov == "gmres":
+        kwargs["callback_type"] = "pr_norm"
+    x, _info = fn(A, b, **kwargs)
+    res = float(np.linalg.norm(b - A @ x)) / bnorm
+    return x, iterations[0], res
+
+
+def make_linear_solver(backend: str, krylov: str, preconditioner: str, amg_method: str, rtol: float,
+                       max_iterations: int, reuse_steps: int, sweeps: int = 1) -> LinearSolver:
+    """The linear solver a case's ``solver.ppe`` section asks for."""
+    if krylov == "direct":
+        return DirectSolver(rtol, max_iterations)
+    if preconditioner == "none":
+        return ScipyPlainSolver(rtol, max_iterations, krylov=krylov)
+    if backend == "compiled":
+        if krylov != "bicgstab":
+            raise ValueError("solver.ppe.backend = 'compiled' runs BiCGStab; use backend = 'scipy' for gmres")
+        return CompiledAMGSolver(rtol, max_iterations, amg_method, reuse_steps, sweeps)
+    if backend == "scipy":
+        return ScipyAMGSolver(rtol, max_iterations, amg_method, reuse_steps, krylov=krylov)
+    raise ValueError(f"unknown PPE backend {backend!r}; expected one of {', '.join(BACKENDS)}")
+
+
+#: the ``solver.ppe.backend`` names
+BACKENDS = ("compiled", "scipy")

@@ -1,0 +1,72 @@
+"""No tension next to the free surface: an active set for the unilateral condition p >= 0.
+
+Fluid within a kernel support of the free surface (``truncated``) that the pressure solve puts
+under negative pressure is *released*: its row becomes p = 0 and the system is solved again
+(docs/solver-notes.md: the thin sheet at a surge's toe otherwise holds -2 to -5 kPa and pulls
+its rows together). The rules (``solver.free_surface.tension_release``):
+
+* ``resolve``: every step starts with no particle released; after each solve the new
+  negatives are released and the system solved again, up to ``tension_passes`` times (the
+  rule of the first releases: about two solves per step after a wall impact).
+* ``carry`` (default): the set released in the previous step is imposed in the step's first
+  solve - it changes little from step to step - less the particles whose unconstrained row now
+  asks for a positive pressure (one Jacobi update of that row with the solved pressures of its
+  neighbours; the complementarity test of a primal-dual active-set method); particles that
+  newly go negative are released and re-solved as in ``resolve``.
+
+Only the rows of the released particles change between passes (no re-assembly).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .pressure import fix_rows, unconstrained_pressure
+
+TENSION_RELEASE_RULES = ("carry", "resolve")
+
+
+class TensionRelease:
+    """The active set of one step (``start``, ``pass_rows``, ``finish``)."""
+
+    def __init__(self, rule: str = "carry", passes: int = 2):
+        if rule not in TENSION_RELEASE_RULES:
+            raise ValueError(f"unknown tension release rule {rule!r}; expected one of {', '.join(TENSION_RELEASE_RULES)}")
+        self.rule = rule
+        self.passes = passes
+
+    def start(self, A, b, candidates: np.ndarray, carried: np.ndarray, diag: float) -> np.ndarray:
+        """Impose p = 0 on the carried set (``carry``) before the first solve; returns the
+        released mask (n_fluid,). ``candidates``: fluid rows that may be released (near the
+        surface, not already Dirichlet)."""
+        released = np.zeros(candidates.shape[0], dtype=np.bool_)
+        self._kept_rows = np.zeros(0, dtype=np.int64)
+        if self.passes == 0 or self.rule == "resolve":
+            return released
+        released = carried[:candidates.shape[0]] & candidates
+        rows = np.flatnonzero(released)
+        self._kept_rows = rows
+        self._kept_A = A[rows]
+        self._kept_b = b[rows].copy()
+        fix_rows(A, b, rows, 0.0, diag)
+        return released
+
+    def new_negatives(self, p: np.ndarray, candidates: np.ndarray, released: np.ndarray) -> np.ndarray:
+        """Rows to release after a solve: candidates not released yet with p < 0."""
+        n = candidates.shape[0]
+        return candidates & ~released & (p[:n] < 0.0)
+
+    def release(self, A, b, rows: np.ndarray, diag: float) -> None:
+        fix_rows(A, b, rows, 0.0, diag)
+
+    def finish(self, released: np.ndarray, p: np.ndarray) -> np.ndarray:
+        """The set to carry to the next step: this step's released particles less the carried
+        ones whose own row, with the solved neighbour pressures, asks for p > 0."""
+        if self.passes == 0 or self.rule == "resolve":
+            return np.zeros_like(released)
+        out = released.copy()
+        rows = self._kept_rows
+        if len(rows):
+            wanted = unconstrained_pressure(self._kept_A, self._kept_b, rows, p)
+            out[rows[wanted > 0.0]] = False
+        return out
