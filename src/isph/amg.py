@@ -426,22 +426,15 @@ def _bicgstab(f_ptr, f_idx, f_val, b, x, rtol, maxiter, n_levels, sizes, vs, a_p
     return it, np.sqrt(_dot(r, r)) / bnorm
 
 
-def _check_fine(A: sp.csr_matrix) -> sp.csr_matrix:
-    if not A.has_sorted_indices:
-        A = A.sorted_indices()
-    return A
-
-
 def bicgstab_amg(A: sp.csr_matrix, b: np.ndarray, x0: np.ndarray, hierarchy: Hierarchy, rtol: float,
                  maxiter: int, sweeps: int = 2) -> tuple[np.ndarray, int, float]:
     """Solve A x = b by BiCGStab preconditioned with one V-cycle of ``hierarchy`` (its coarse levels;
     the fine level is A itself). Returns (x, iterations, relative residual ||b - A x|| / ||b||)."""
-    A = _check_fine(A)
     if hierarchy.sizes[0] != A.shape[0]:
         raise ValueError(f"hierarchy of {hierarchy.sizes[0]} unknowns for a matrix of {A.shape[0]}")
     x = np.array(x0, dtype=np.float64, copy=True)
     h = hierarchy
-    its, res = _bicgstab(A.indptr.astype(np.int64, copy=False), A.indices, A.data, np.ascontiguousarray(b, float),
+    its, res = _bicgstab(A.indptr.astype(np.int64, copy=False), A.indices.astype(np.int32, copy=False), A.data, np.ascontiguousarray(b, float),
                          x, float(rtol), int(maxiter), h.n_levels, h.sizes, h.vec_start, *h.a, *h.p, *h.r,
                          h.blocks, h.block_start, h.lu, h.piv, int(sweeps))
     return x, int(its), float(res)
@@ -449,11 +442,10 @@ def bicgstab_amg(A: sp.csr_matrix, b: np.ndarray, x0: np.ndarray, hierarchy: Hie
 
 def vcycle(A: sp.csr_matrix, hierarchy: Hierarchy, rhs: np.ndarray, sweeps: int = 2) -> np.ndarray:
     """One V-cycle from a zero guess (for tests and benchmarks)."""
-    A = _check_fine(A)
     h = hierarchy
     total = int(h.vec_start[h.n_levels])
     out = np.empty(A.shape[0])
-    _vcycle(A.indptr.astype(np.int64, copy=False), A.indices, A.data, np.ascontiguousarray(rhs, float), out,
+    _vcycle(A.indptr.astype(np.int64, copy=False), A.indices.astype(np.int32, copy=False), A.data, np.ascontiguousarray(rhs, float), out,
             h.n_levels, h.sizes, h.vec_start, *h.a, *h.p, *h.r, h.blocks, h.block_start, h.lu, h.piv, int(sweeps),
             np.zeros(total), np.zeros(total), np.zeros(total), np.zeros(total))
     return out

@@ -43,6 +43,7 @@ class RunState:
     t: float = 0.0
     n: int = 0
     speed: float = 0.0
+    speed_body: float = 0.0  # max |u| over the fluid that is not spray (time-step control)
     probe_next: float = 0.0
     snapshot_next: float = 0.0
     probe_rows: int = 0
@@ -62,7 +63,8 @@ def save(path: Path, case_text: str, ps: ParticleSet, state: RunState, solver_st
     path = Path(path)
     meta = {
         "format": FORMAT_VERSION, "case": case_text, "n_fluid": ps.n_fluid, "n_wall": ps.n_wall,
-        "t": state.t, "n": state.n, "speed": state.speed, "probe_next": state.probe_next,
+        "t": state.t, "n": state.n, "speed": state.speed, "speed_body": state.speed_body,
+        "probe_next": state.probe_next,
         "snapshot_next": state.snapshot_next, "probe_rows": state.probe_rows, "snapshots": state.snapshots,
         "wall_seconds": state.wall_seconds, "n_removed": state.n_removed,
         "iterations_sum": state.iterations_sum, "iterations_max": state.iterations_max,
@@ -99,7 +101,7 @@ def load(path: Path, case_text: str) -> tuple[ParticleSet, RunState, dict | None
         raise CheckpointError(f"{path}: the checkpoint was written for a different case than {path.parent}/case.toml")
     ps = ParticleSet(**{name: arrays[f"ps_{name}"] for name in _ARRAYS}, n_fluid=int(meta["n_fluid"]),
                      n_wall=int(meta["n_wall"]))
-    state = RunState(t=meta["t"], n=meta["n"], speed=meta["speed"], probe_next=meta["probe_next"],
+    state = RunState(t=meta["t"], n=meta["n"], speed=meta["speed"], speed_body=meta["speed_body"], probe_next=meta["probe_next"],
                      snapshot_next=meta["snapshot_next"], probe_rows=meta["probe_rows"],
                      snapshots=[tuple(s) for s in meta["snapshots"]], iterations_sum=meta["iterations_sum"],
                      iterations_max=meta["iterations_max"], solves_sum=meta["solves_sum"], dt_min=meta["dt_min"],

@@ -63,7 +63,11 @@ class Time:
     t_end: float = _f(REQUIRED, "float", "s", "simulated end time", lo=0.0, lo_open=True)
     dt: float = _f(REQUIRED, "float", "s", "time step (fixed if cfl = 0, else the largest allowed)",
                    lo=0.0, lo_open=True)
-    cfl: float = _f(0.0, "float", "-", "Courant number C in dt <= C h / max|u|; 0 = fixed dt", lo=0.0, hi=1.0)
+    cfl: float = _f(0.0, "float", "-", "Courant number C in dt <= C h / max|u|, max|u| over the fluid that is not "
+                    "spray (at least 4 neighbours); 0 = fixed dt", lo=0.0, hi=1.0)
+    spray_cfl: float = _f(0.5, "float", "-", "Courant number allowed to every fluid particle, spray included: dt <= "
+                          "spray_cfl h / max|u| over all fluid (with cfl > 0; spray_cfl = cfl gives max|u| over all "
+                          "fluid in the rule above)", lo=0.0, hi=1.0, lo_open=True)
     dt_min: float = _f(1.0e-8, "float", "s", "the run stops if the time step collapses below this",
                        lo=0.0, lo_open=True)
 
@@ -130,6 +134,9 @@ class FreeSurface:
                               "first solve, less particles whose row now asks for p > 0, new negatives re-solved; "
                               "resolve = every step starts with none released (about one more solve per step after "
                               "a wall impact)", choices=("carry", "resolve"))
+    tension_tolerance: float = _f(1.0, "float", "rho0 |g| dx", "re-solve for new negatives only when one is below "
+                                  "-tension_tolerance rho0 |g| dx; smaller tensions are set to 0 without a re-solve",
+                                  lo=0.0)
     pressure: str = _f("extrapolated", "str", "", "Dirichlet value on surface particles: zero (the paper) or "
                        "extrapolated to the surface half a spacing outside them", choices=("extrapolated", "zero"))
 

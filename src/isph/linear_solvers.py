@@ -61,6 +61,8 @@ class _KeptHierarchy:
         """(hierarchy, built now?) for a solve of A."""
         h = self.hierarchy
         if fresh or h is None or self.stale or self.size != A.shape[0] or self.age >= self.reuse_steps:
+            A = A.copy()
+            A.sum_duplicates()  # the AMG set-up needs a canonical matrix
             self.hierarchy, self.source, self.age, self.fresh_iterations, self.stale = self._build(A), A, 0, None, False
             return self.hierarchy, True
         return h, False

@@ -218,8 +218,9 @@ class PressureSolver:
                   dummy_offset, 1.0 / h, SFDI_MIN_DETERMINANT, n_unknowns, 1.0 / (h * h), corrected_rows,
                   kind == _DUMMY, self.wall_rows == "extrapolated", wall_force, gx_tmp, gy_tmp, data, cols, rhs,
                   degenerate)
+        # rows keep the duplicate entries of dummies mapped to their owners: the compiled solver
+        # and scipy's products sum them as they go; an AMG set-up gets a summed copy
         A = sp.csr_matrix((data, cols, nl.offsets[:n_unknowns + 1]), shape=(n_unknowns, n_unknowns))
-        A.sum_duplicates()
         return A, rhs, degenerate
 
     def solve(self, A: sp.csr_matrix, b: np.ndarray, x0: np.ndarray, n_dirichlet: int,
@@ -245,24 +246,43 @@ class PressureSolver:
 def _fix_rows(indptr, indices, data, rhs, rows, values, diag):
     for r in range(rows.shape[0]):
         i = rows[r]
+        first = True
         for k in range(indptr[i], indptr[i + 1]):
-            data[k] = diag if indices[k] == i else 0.0
+            if indices[k] == i and first:
+                data[k] = diag
+                first = False
+            else:
+                data[k] = 0.0
         rhs[i] = diag * values[r]
 
 
 def fix_rows(A: sp.csr_matrix, b: np.ndarray, rows: np.ndarray, values: np.ndarray, diag: float) -> None:
     """Turn rows of an assembled system into Dirichlet rows diag * p_i = diag * value, in place
-    (same sparsity; every assembled row holds its diagonal slot)."""
+    (same sparsity; every assembled row holds its diagonal slot, duplicates allowed)."""
     rows = np.asarray(rows, dtype=np.int64)
     _fix_rows(A.indptr, A.indices, A.data, b, rows, np.broadcast_to(np.asarray(values, float), rows.shape).copy(),
               float(diag))
+
+
+@numba.njit(cache=True)
+def _jacobi_rows(indptr, indices, data, b_rows, rows, p, out):
+    for r in range(rows.shape[0]):
+        i = rows[r]
+        diag = 0.0
+        acc = b_rows[r]
+        for k in range(indptr[r], indptr[r + 1]):
+            if indices[k] == i:
+                diag += data[k]
+            else:
+                acc -= data[k] * p[indices[k]]
+        out[r] = acc / diag if diag != 0.0 else 0.0
 
 
 def unconstrained_pressure(A_rows: sp.csr_matrix, b_rows: np.ndarray, rows: np.ndarray, p: np.ndarray) -> np.ndarray:
     """The pressure row i of the unconstrained system would give particle i with its neighbours'
     pressures p fixed (one Jacobi update): (b_i - sum_{j != i} a_ij p_j) / a_ii, for ``A_rows``, the
     original rows ``rows`` of the matrix (as a CSR block of len(rows) rows)."""
-    diag = A_rows[np.arange(len(rows)), rows].A1 if len(rows) else np.zeros(0)
-    off = A_rows @ p - diag * p[rows]
-    with np.errstate(divide="ignore", invalid="ignore"):
-        return np.where(diag != 0.0, (b_rows - off) / diag, 0.0)
+    out = np.zeros(len(rows))
+    _jacobi_rows(A_rows.indptr, A_rows.indices, A_rows.data, np.asarray(b_rows, float),
+                 np.asarray(rows, np.int64), p, out)
+    return out

@@ -67,11 +67,20 @@ class StepCheck:
         return f"step {n}, t = {t:.6g} s: {self.check}: {self.detail}" + (f"; particles {where}" if where else "")
 
 
-def next_dt(case: Case, max_speed: float) -> float:
-    """The fixed step, or the CFL-limited one: min(dt, cfl h / max|u|) (METHOD.md 8.2)."""
+def next_dt(case: Case, max_speed: float, body_speed: float | None = None) -> float:
+    """The fixed step, or the CFL-limited one (METHOD.md 8.2): min(dt, cfl h / U_body, spray_cfl h / U),
+    U the largest fluid speed and U_body that of the fluid that is not spray (stepping.SPRAY_NEIGHBOURS).
+
+    Isolated drops thrown off a wall impact fly up to twice as fast as the water body, and no
+    pressure acts on them: holding them to the body's Courant number halved the step after the
+    dam break's impact for nothing (docs/performance.md). They still may not cross more than
+    spray_cfl h in a step."""
     dt = case.time.dt
     if case.time.cfl > 0.0 and max_speed > 0.0:
-        dt = min(dt, case.time.cfl * case.h / max_speed)
+        body = max_speed if body_speed is None else body_speed
+        if body > 0.0:
+            dt = min(dt, case.time.cfl * case.h / body)
+        dt = min(dt, case.time.spray_cfl * case.h / max_speed)
     return dt
 
 
@@ -227,7 +236,7 @@ def run_case(case: Case, out_dir: Path, progress: bool = True, resume: bool = Fa
         tmp.replace(out_dir / "case.toml")
         ps = initial
         speed = float(np.sqrt((ps.u[:ps.n_fluid] ** 2).sum(axis=1)).max()) if ps.n_fluid else 0.0
-        state = RunState(speed=speed, probe_next=case.output.probe_interval,
+        state = RunState(speed=speed, speed_body=speed, probe_next=case.output.probe_interval,
                          snapshot_next=case.output.snapshot_interval)
         writer = ProbeWriter(out_dir / "probes.csv", probes.names)
         snapshots = SnapshotSeries(out_dir)
@@ -259,7 +268,7 @@ def run_case(case: Case, out_dir: Path, progress: bool = True, resume: bool = Fa
         with _StopRequest() as stop:
             while state.t < t_end * (1.0 - 1e-12):
                 t, n = state.t, state.n
-                nominal = next_dt(case, state.speed)
+                nominal = next_dt(case, state.speed, state.speed_body)
                 dt = _land_on(t_end - t, nominal)
                 if dt < case.time.dt_min and t_end - t > case.time.dt_min:
                     idx, pos = _fastest(ps)
@@ -290,6 +299,7 @@ def run_case(case: Case, out_dir: Path, progress: bool = True, resume: bool = Fa
                     state.n_removed += int(np.count_nonzero(gone))
                     ps = ps.without_fluid(gone)
                 state.t, state.n, state.speed = t + dt, n + 1, report.max_speed
+                state.speed_body = report.max_speed_body
                 state.iterations_sum += report.ppe_iterations
                 state.iterations_max = max(state.iterations_max, report.ppe_iterations)
                 state.solves_sum += report.ppe_solves

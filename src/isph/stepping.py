@@ -35,6 +35,11 @@ from .walls import (
 )
 
 
+#: a fluid particle with fewer neighbours than this (any kind, within the kernel support) is spray
+#: for the time-step control: an isolated drop in ballistic flight (a full support holds about 21)
+SPRAY_NEIGHBOURS = 4
+
+
 class StageTimer:
     """Accumulates wall time per named stage."""
 
@@ -79,6 +84,7 @@ class Model:
     collisions: bool = True
     tension_passes: int = 2
     tension_release: str = "carry"
+    tension_tolerance: float = 1.0  # rho0 |g| dx
     viscous_positions: str = "intermediate"
     collision_distance: float = 0.8
     restitution: float = 0.2
@@ -92,7 +98,8 @@ class Model:
         self.n0 = reference_number_density(self.kernel, self.dx, self.h)
         self.rho_ref = self.rho0 * self.dx * self.dx * self.n0
         self.wall_fluid_reference = wall_fluid_reference(self.kernel, self.dx, self.h)
-        self.tension = TensionRelease(self.tension_release, self.tension_passes)
+        self.tension = TensionRelease(self.tension_release, self.tension_passes, self.tension_tolerance * self.rho0
+                                      * float(np.linalg.norm(self.gravity)) * self.dx)
 
     @classmethod
     def from_case(cls, case) -> "Model":
@@ -113,7 +120,7 @@ class Model:
             shifting_speed=sol.shifting.speed, shifting_velocity_correction=sol.shifting.velocity_correction,
             collisions=sol.collisions.enabled,
             collision_distance=sol.collisions.distance, tension_passes=fs.tension_passes,
-            tension_release=fs.tension_release,
+            tension_release=fs.tension_release, tension_tolerance=fs.tension_tolerance,
             restitution=sol.collisions.restitution, viscous_positions=sol.viscous_positions,
         )
 
@@ -142,6 +149,7 @@ class StepReport:
     max_speed: float
     ppe_solves: int = 1  # 1 + the tension passes that found something to release
     ppe_iterations: int = 0  # Krylov iterations of all the step's solves
+    max_speed_body: float = 0.0  # largest speed of the fluid that is not spray (SPRAY_NEIGHBOURS)
 
 
 def step(ps: ParticleSet, model: Model, dt: float, timer: StageTimer, tau: float | None = None) -> StepReport:
@@ -215,18 +223,15 @@ def step(ps: ParticleSet, model: Model, dt: float, timer: StageTimer, tau: float
         p_unk, report = model.pressure.solve(A, b, ps.p[:nu_], n_fixed + int(np.count_nonzero(released)),
                                              n_degenerate)
     n_solves, n_iterations = 1, report.iterations
-    for _ in range(model.tension.passes):
-        negative = model.tension.new_negatives(p_unk, candidates, released)
-        if not negative.any():
-            break
-        with timer("ppe_assembly"):
-            released |= negative
-            model.tension.release(A, b, np.flatnonzero(negative), diag)
-        with timer("ppe_solve"):
-            p_unk, report = model.pressure.solve(A, b, p_unk, n_fixed + int(np.count_nonzero(released)),
-                                                 n_degenerate)
-        n_solves += 1
-        n_iterations += report.iterations
+
+    def resolve(A, b, x0):
+        return model.pressure.solve(A, b, x0, n_fixed + int(np.count_nonzero(released)), n_degenerate)
+
+    with timer("ppe_solve"):
+        p_unk, released, more, more_its, last = model.tension.apply(A, b, p_unk, candidates, released, diag, resolve)
+    if last is not None:
+        report = last
+    n_solves, n_iterations = n_solves + more, n_iterations + more_its
     carried = model.tension.finish(released, p_unk)
     with timer("operators"):
         p = np.empty(ps.n)
@@ -253,6 +258,9 @@ def step(ps: ParticleSet, model: Model, dt: float, timer: StageTimer, tau: float
         ps.free_surface[:nf] = surface.flags
         ps.released[:] = False
         ps.released[:nf] = carried
-    speed = float(np.sqrt((ps.u[:nf] ** 2).sum(axis=1)).max()) if nf else 0.0
+    speeds = np.sqrt((ps.u[:nf] ** 2).sum(axis=1))
+    speed = float(speeds.max()) if nf else 0.0
+    body = np.diff(st.neighbours.offsets[:nf + 1]) > SPRAY_NEIGHBOURS  # the count includes the particle itself
+    speed_body = float(speeds[body].max()) if body.any() else 0.0
     return StepReport(report, int(np.count_nonzero(surface.flags)), grad.n_fallback, n_guarded, speed, n_solves,
-                      n_iterations)
+                      n_iterations, speed_body)

@@ -14,6 +14,13 @@ its rows together). The rules (``solver.free_surface.tension_release``):
   neighbours; the complementarity test of a primal-dual active-set method); particles that
   newly go negative are released and re-solved as in ``resolve``.
 
+In both, a re-solve is made only when a new negative pressure is below ``-tolerance``
+(``solver.free_surface.tension_tolerance`` times rho0 |g| dx, the hydrostatic pressure step
+of one particle row, the resolution of the pressure field itself); smaller tensions are set
+to p = 0 in the step's pressure field without a re-solve (and, with ``carry``, released in
+the next step's first solve). After a wall impact most steps found one or two new negatives
+of a few pascals: re-solving for them doubled the PPE's cost (docs/performance.md).
+
 Only the rows of the released particles change between passes (no re-assembly).
 """
 
@@ -29,11 +36,34 @@ TENSION_RELEASE_RULES = ("carry", "resolve")
 class TensionRelease:
     """The active set of one step (``start``, ``pass_rows``, ``finish``)."""
 
-    def __init__(self, rule: str = "carry", passes: int = 2):
+    def __init__(self, rule: str = "carry", passes: int = 2, tolerance: float = 0.0):
         if rule not in TENSION_RELEASE_RULES:
             raise ValueError(f"unknown tension release rule {rule!r}; expected one of {', '.join(TENSION_RELEASE_RULES)}")
         self.rule = rule
         self.passes = passes
+        self.tolerance = tolerance  # Pa
+
+    def apply(self, A, b, p, candidates, released, diag, solve):
+        """The passes after the first solve: release the new negatives and solve again while one is
+        below -tolerance (``solve(A, b, x0) -> (p, report)``); smaller ones are set to 0 in p.
+        Returns (p, released, solves, iterations, last report)."""
+        solves = iterations = 0
+        report = None
+        n = candidates.shape[0]
+        for _ in range(self.passes):
+            negative = self.new_negatives(p, candidates, released)
+            if not negative.any():
+                break
+            released |= negative
+            if p[:n][negative].min() >= -self.tolerance:
+                p = p.copy()
+                p[:n][negative] = 0.0
+                break
+            self.release(A, b, np.flatnonzero(negative), diag)
+            p, report = solve(A, b, p)
+            solves += 1
+            iterations += report.iterations
+        return p, released, solves, iterations, report
 
     def start(self, A, b, candidates: np.ndarray, carried: np.ndarray, diag: float) -> np.ndarray:
         """Impose p = 0 on the carried set (``carry``) before the first solve; returns the
