@@ -40,7 +40,7 @@ import scipy.sparse as sp
 U = numba.uint64
 
 #: rows per smoothing block at the least; a level smaller than 2 blocks is smoothed serially
-MIN_BLOCK_ROWS = 2048
+MIN_BLOCK_ROWS = 1024
 #: number of row blocks of the hybrid Gauss-Seidel smoother and of the blocked dot products
 N_BLOCKS = 8
 

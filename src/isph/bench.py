@@ -151,10 +151,24 @@ def bench_solver_case(case, steps: int, warmup: int = 3, label: str | None = Non
         {k: v / steps for k, v in sorted(timer.seconds.items())})
 
 
-def bench_solver(targets: Sequence[str] = ("dam_break", "still_tank"), steps: int = 50,
-                 still_sizes: Sequence[int] = (1_000, 10_000, 100_000, 1_000_000), progress=print):
-    """The solver benchmark of issue 3: the dam break at the paper's resolution (60 x 120 fluid) and at
-    about 30,000 fluid particles (120 x 240), and the still tank from 1e3 to 1e6 particles."""
+def _dam_break_for(n_target: int):
+    """The paper's dam break with dx chosen for about n_target particles of all kinds (fluid 1:2,
+    a wall layer and three dummy layers along 1.5 + 2 + 1.5 m of tank)."""
+    from .cases import load_case
+
+    dx = 0.5 / 60
+    for _ in range(40):
+        n_all = 0.5 / dx * (1.0 / dx) + 4 * 5.0 / dx
+        dx *= math.sqrt(n_all / n_target)
+    return load_case("dam_break", [f"resolution.dx={dx!r}"])
+
+
+def bench_solver(targets: Sequence[str] = ("dam_break", "dam_break_scaling", "still_tank"), steps: int = 50,
+                 still_sizes: Sequence[int] = (1_000, 10_000, 100_000, 1_000_000),
+                 dam_sizes: Sequence[int] = (10_000, 30_000, 100_000, 300_000), progress=print):
+    """The solver benchmark: the dam break at the paper's resolution (60 x 120 fluid) and at about
+    30,000 fluid particles (120 x 240); the first steps of the dam break from 1e4 to 3e5 particles
+    (the cost per particle-step should not grow with N); the still tank from 1e3 to 1e6 particles."""
     from .cases import load_case
 
     out = []
@@ -162,6 +176,11 @@ def bench_solver(targets: Sequence[str] = ("dam_break", "still_tank"), steps: in
         for dx, label in ((0.5 / 60, "dam_break 60x120"), (0.5 / 120, "dam_break 120x240")):
             case = load_case("dam_break", [f"resolution.dx={dx!r}"])
             out.append(bench_solver_case(case, steps, label=label))
+            progress(format_solver_records(out[-1:], header=False))
+    if "dam_break_scaling" in targets:
+        for n in dam_sizes:
+            k = max(5, min(steps, int(steps * 1e5 / n)))
+            out.append(bench_solver_case(_dam_break_for(n), k, label=f"dam_break ~{n:.0e}"))
             progress(format_solver_records(out[-1:], header=False))
     if "still_tank" in targets:
         for n in still_sizes:
@@ -178,12 +197,72 @@ _STAGES = ("neighbours", "operators", "free_surface", "ppe_assembly", "ppe_solve
 def format_solver_records(records: Sequence[SolverBenchRecord], header: bool = True) -> str:
     lines = []
     if header:
-        lines.append(f"{'case':20s} {'N':>8s} {'fluid':>8s} {'steps':>5s} {'s/step':>8s} {'p-steps/s':>10s} "
+        lines.append(f"{'case':20s} {'N':>8s} {'fluid':>8s} {'steps':>5s} {'s/step':>8s} {'us/p-step':>9s} "
                      f"{'PPE it':>6s}  " + " ".join(f"{s:>12s}" for s in _STAGES))
     for r in records:
         split = " ".join(f"{r.stage_seconds_per_step.get(s, 0.0) / r.seconds_per_step * 100:11.0f}%" for s in _STAGES)
         lines.append(f"{r.case:20s} {r.n_particles:8d} {r.n_fluid:8d} {r.steps:5d} {r.seconds_per_step:8.4f} "
-                     f"{r.particle_steps_per_second:10.3g} {r.ppe_iterations_mean:6.1f}  {split}")
+                     f"{1e6 / r.particle_steps_per_second:9.2f} {r.ppe_iterations_mean:6.1f}  {split}")
+    return "\n".join(lines)
+
+
+@dataclass(frozen=True)
+class RunBenchRecord:
+    """A whole run through `isph run`'s loop (simulation.run_case): what users wait for."""
+
+    label: str
+    n_particles: int
+    n_fluid: int
+    t_end: float
+    wall_seconds: float
+    steps: int
+    solves_per_step: float
+    iterations_per_step: float
+    iterations_per_solve: float
+    stage_share: dict
+    threads: int
+
+
+#: the runs of `isph bench run`: the paper's dam break to its end, and the first 0.5 s (past the
+#: impact on the right wall, t ~ 0.45 s) at about 30,000 particles
+RUNS = (
+    ("dam_break 60x120 to 1.7 s", "dam_break", []),
+    ("dam_break 30k to 0.5 s", "dam_break", [f"resolution.dx={0.5 / 120!r}", "time.t_end=0.5"]),
+)
+
+
+def bench_run(runs=RUNS, out_dir: Path | None = None, progress: bool = True) -> list[RunBenchRecord]:
+    """Time whole runs through the run loop (probes, snapshots and checkpoints as in `isph run`), after a
+    short warm-up run that loads every compiled kernel. Wall time is the loop's (summary.json), without
+    the imports and the particle set-up."""
+    import tempfile
+
+    from .cases import load_case
+    from .simulation import run_case
+
+    out = []
+    with tempfile.TemporaryDirectory() as tmp:
+        base = Path(out_dir) if out_dir is not None else Path(tmp)
+        run_case(load_case("dam_break", ["resolution.dx=0.05", "time.t_end=0.02"]), base / "warmup", progress=False)
+        for k, (label, name, sets) in enumerate(runs):
+            summary = run_case(load_case(name, sets), base / f"run{k}", progress=progress)
+            stages = summary["stage_seconds"]
+            total = sum(stages.values())
+            out.append(RunBenchRecord(
+                label, summary["n_particles"], summary["n_fluid"], summary["t_end"], summary["wall_seconds"],
+                summary["steps"], summary["ppe_solves_mean"], summary["ppe_iterations_mean"],
+                summary["ppe_iterations_mean"] / max(summary["ppe_solves_mean"], 1e-12),
+                {k: v / total for k, v in sorted(stages.items())}, numba.get_num_threads()))
+    return out
+
+
+def format_run_records(records: Sequence[RunBenchRecord]) -> str:
+    lines = [f"{'run':28s} {'N':>7s} {'wall s':>8s} {'steps':>6s} {'solves/step':>11s} {'its/step':>8s} "
+             f"{'its/solve':>9s}  stage split"]
+    for r in records:
+        split = ", ".join(f"{k} {v * 100:.0f}%" for k, v in r.stage_share.items())
+        lines.append(f"{r.label:28s} {r.n_particles:7d} {r.wall_seconds:8.1f} {r.steps:6d} {r.solves_per_step:11.2f} "
+                     f"{r.iterations_per_step:8.1f} {r.iterations_per_solve:9.1f}  {split}")
     return "\n".join(lines)
 
 

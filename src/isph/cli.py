@@ -158,13 +158,16 @@ def _add_bench(sub) -> None:
             "(particle-steps per second, time per stage, PPE iterations) on the dam break at 60 x 120 and "
             "120 x 240 fluid particles and on the still tank from 1e3 to 1e6 particles. `memory` runs the "
             "still tank of --n particles (default 1e5) for --steps steps (default 2000) through the real run "
-            "loop and reports the resident and peak memory every 200 steps. Prints a table; "
+            "loop and reports the resident and peak memory every 200 steps. `run` times whole runs through "
+            "the run loop: the paper's dam break (60 x 120) to 1.7 s and its first 0.5 s at about 30,000 "
+            "particles (wall time, steps, PPE solves and iterations per step, stage split; several minutes). "
+            "Prints a table; "
             "--out also writes bench.json."
         ),
     )
-    p.add_argument("targets", nargs="*", type=_choice("neighbours", "gradients", "solver", "memory"),
-                   metavar="TARGET", help="what to time: neighbours, gradients, solver, memory (default: neighbours "
-                                          "and gradients)")
+    p.add_argument("targets", nargs="*", type=_choice("neighbours", "gradients", "solver", "memory", "run"),
+                   metavar="TARGET", help="what to time: neighbours, gradients, solver, memory, run (default: "
+                                          "neighbours and gradients)")
     p.add_argument("--steps", type=_int_at_least(1), default=None,
                    help="solver: projection steps timed per case (fewer for the largest still tanks; default 50); "
                         "memory: steps run (default 2000)")
@@ -200,6 +203,12 @@ def _cmd_bench(args) -> int:
         print(format_solver_records([]))
         sizes = args.n or [1_000, 10_000, 100_000, 1_000_000]
         solver = bench_solver(steps=args.steps or 50, still_sizes=sizes, progress=print)
+    runs = []
+    if "run" in targets:
+        from .bench import bench_run, format_run_records
+
+        runs = bench_run(progress=not getattr(args, "quiet", False))
+        print(format_run_records(runs))
     memory = []
     if "memory" in targets:
         from .bench import bench_memory
@@ -216,7 +225,7 @@ def _cmd_bench(args) -> int:
         args.out.mkdir(parents=True, exist_ok=True)
         path = args.out / "bench.json"
         path.write_text(json.dumps({"environment": environment(), "records": records_as_dicts(records),
-                                    "solver": [asdict(r) for r in solver],
+                                    "solver": [asdict(r) for r in solver], "runs": [asdict(r) for r in runs],
                                     "memory": [asdict(m) for m in memory]}, indent=1))
         print(f"wrote {path}")
     return 0

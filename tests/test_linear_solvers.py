@@ -1,0 +1,117 @@
+"""The PPE's linear solvers: the compiled V-cycle is pyamg's, the compiled BiCGStab converges, gives the
+same bits on any number of threads, and a kept hierarchy is rebuilt when it slows the solve."""
+
+import numba
+import numpy as np
+import pyamg
+import pytest
+import scipy.sparse as sp
+
+from isph import amg
+from isph.linear_solvers import CompiledAMGSolver, make_linear_solver
+from isph.pressure import fix_rows, unconstrained_pressure
+
+
+def _poisson(n=48, nonsymmetric=True, seed=0):
+    """A 2-D five-point Poisson matrix with a few Dirichlet (identity) rows and, optionally, a
+    non-symmetric perturbation like the PPE's corrected rows."""
+    A = pyamg.gallery.poisson((n, n), format="csr").astype(float)
+    rng = np.random.default_rng(seed)
+    if nonsymmetric:
+        A = A + sp.diags(0.2 * rng.random(n * n - 1), 1)
+    A = sp.csr_matrix(A)
+    A.sort_indices()
+    return A
+
+
+@pytest.mark.parametrize("method", ["ruge_stuben", "smoothed_aggregation"])
+def test_compiled_vcycle_is_pyamgs_vcycle(method, monkeypatch):
+    monkeypatch.setattr(amg, "MIN_BLOCK_ROWS", 10 ** 9)  # one block: plain Gauss-Seidel, as pyamg
+    A = _poisson()
+    h = amg.Hierarchy.from_matrix(A, method)
+    ml = amg.build_pyamg(A, method, 300)
+    v = np.random.default_rng(1).random(A.shape[0])
+    mine = amg.vcycle(A, h, v, sweeps=2)  # symmetric Gauss-Seidel before and after: pyamg's default
+    theirs = ml.aspreconditioner(cycle="V") @ v
+    assert h.n_levels >= 2
+    np.testing.assert_allclose(mine, theirs, rtol=1e-10, atol=1e-12 * np.abs(theirs).max())
+
+
+@pytest.mark.parametrize("sweeps", [1, 2])
+def test_compiled_bicgstab_reaches_the_tolerance(sweeps):
+    A = _poisson(64)
+    x_true = np.random.default_rng(2).random(A.shape[0])
+    b = A @ x_true
+    h = amg.Hierarchy.from_matrix(A, "ruge_stuben")
+    x, its, res = amg.bicgstab_amg(A, b, np.zeros_like(b), h, 1e-10, 200, sweeps)
+    assert res <= 1e-10
+    assert np.linalg.norm(b - A @ x) / np.linalg.norm(b) == pytest.approx(res, rel=1e-6)
+    assert its <= 15  # multigrid: a handful of iterations, not hundreds
+    np.testing.assert_allclose(x, x_true, rtol=0, atol=1e-7 * np.abs(x_true).max())
+
+
+def test_compiled_solve_gives_the_same_bits_on_one_and_two_threads():
+    A = _poisson(96)  # 9216 rows: several smoothing blocks
+    b = A @ np.random.default_rng(3).random(A.shape[0])
+    h = amg.Hierarchy.from_matrix(A, "ruge_stuben")
+    assert len(h.blocks[:h.block_start[1]]) > 2
+    before = numba.get_num_threads()
+    try:
+        numba.set_num_threads(1)
+        x1, its1, _ = amg.bicgstab_amg(A, b, np.zeros_like(b), h, 1e-9, 200)
+        numba.set_num_threads(min(2, numba.config.NUMBA_NUM_THREADS))
+        x2, its2, _ = amg.bicgstab_amg(A, b, np.zeros_like(b), h, 1e-9, 200)
+    finally:
+        numba.set_num_threads(before)
+    assert its1 == its2
+    assert np.array_equal(x1, x2)
+
+
+def test_duplicate_entries_are_summed_like_a_canonical_matrix():
+    """The PPE keeps the duplicates of dummies mapped onto their owners; the solve must not care."""
+    A = _poisson(32)
+    coo = A.tocoo()
+    half = 0.5 * coo.data
+    dup = sp.csr_matrix((np.concatenate([half, half]), (np.concatenate([coo.row, coo.row]),
+                                                        np.concatenate([coo.col, coo.col]))), shape=A.shape)
+    dup = sp.csr_matrix((dup.data, dup.indices, dup.indptr), shape=A.shape)  # keep the duplicates
+    b = A @ np.ones(A.shape[0])
+    solver = make_linear_solver("compiled", "bicgstab", "amg", "ruge_stuben", 1e-10, 100, 10)
+    x, stats = solver.solve(dup, b, np.zeros_like(b))
+    np.testing.assert_allclose(x, 1.0, rtol=1e-8)
+
+
+def test_a_kept_hierarchy_that_slows_the_solve_is_rebuilt():
+    A = _poisson(48, nonsymmetric=False)
+    solver = CompiledAMGSolver(1e-8, 200, "ruge_stuben", reuse_steps=100)
+    b = A @ np.ones(A.shape[0])
+    _, first = solver.solve(A, b, np.zeros_like(b))
+    assert first.rebuilt
+    solver.new_step()
+    _, kept = solver.solve(A, b, np.zeros_like(b))
+    assert not kept.rebuilt and kept.iterations == first.iterations
+    # a very different matrix of the same size: the old hierarchy is a poor preconditioner for it
+    B = sp.csr_matrix(A + sp.diags(np.linspace(0.0, 40.0, A.shape[0])))
+    B.sort_indices()
+    solver.new_step()
+    _, slow = solver.solve(B, b, np.zeros_like(b))
+    solver.new_step()
+    _, after = solver.solve(B, b, np.zeros_like(b))
+    if slow.iterations > 1.5 * first.iterations + 2:
+        assert after.rebuilt
+    else:  # the old hierarchy still did: kept
+        assert not after.rebuilt
+
+
+def test_fixed_rows_become_dirichlet_rows_and_the_jacobi_estimate_reads_the_original_row():
+    A = _poisson(16)
+    b = A @ np.arange(A.shape[0], dtype=float)
+    rows = np.array([5, 77, 200])
+    kept_A, kept_b = A[rows], b[rows].copy()
+    A2, b2 = A.copy(), b.copy()
+    fix_rows(A2, b2, rows, 0.0, 4.0)
+    for i in rows:
+        row = A2.getrow(i)
+        assert row[0, i] == 4.0 and abs(row).sum() == 4.0 and b2[i] == 0.0
+    p = np.arange(A.shape[0], dtype=float)  # the exact solution of the original system
+    np.testing.assert_allclose(unconstrained_pressure(kept_A, kept_b, rows, p), p[rows], rtol=1e-12)
