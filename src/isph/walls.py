@@ -11,6 +11,8 @@
 
 from __future__ import annotations
 
+import functools
+
 import numba
 import numpy as np
 
@@ -58,29 +60,90 @@ def wall_fluid_reference(kernel, dx: float, h: float) -> float:
     return float(w.sum())
 
 
+#: Smallest wet reference, as a fraction of the straight-wall one (wet_references). The free part
+#: of a 90 degree corner particle's support is 0.23 of it. Under the foot of a piston standing on
+#: the bed (at any offset from the bed's lattice) the bed particle below the piston's wall
+#: particles has a free part from under 0.1 to 0.44 and 7-44 % of the straight wall's fluid (wet);
+#: the ones further back a free part of ~0 or below (the piston's dummies and the bed overlap
+#: there) and 0-3 % (dry).
+WET_REFERENCE_FLOOR = 0.1
+
+
 @numba.njit(cache=True, parallel=True)
-def _fluid_sum(offsets, indices, w, n_fluid, lo_row, hi_row, out):
+def _fluid_and_boundary_sums(offsets, indices, w, n_fluid, lo_row, hi_row, fluid_out, boundary_out):
     for i in numba.prange(lo_row, hi_row):
-        s = 0.0
+        f = 0.0
+        b = 0.0
         for k in range(offsets[i], offsets[i + 1]):
             if indices[k] < n_fluid:
-                s += w[k]
-        out[i - lo_row] = s
+                f += w[k]
+            else:
+                b += w[k]
+        fluid_out[i - lo_row] = f
+        boundary_out[i - lo_row] = b
 
 
-def dry_walls(stencil: Stencil, ps: ParticleSet, reference: float, wet_fraction: float = 0.5) -> np.ndarray:
+@functools.lru_cache(maxsize=16)
+def _lattice_number_density(kernel_name: str, dx: float, h: float) -> float:
+    from .free_surface import reference_number_density
+    from .kernels import get_kernel
+
+    return reference_number_density(get_kernel(kernel_name), dx, h)
+
+
+def _number_density_of(stencil: Stencil, ps: ParticleSet) -> float:
+    """n0 of the lattice the particles were made on: a wall particle's volume is dx^2
+    (m = rho0 dx^2, V = m / rho0)."""
+    dx = float(np.sqrt(stencil.volume[ps.n_fluid]))
+    return _lattice_number_density(stencil.kernel.name, dx, float(stencil.h))
+
+
+def wet_references(stencil: Stencil, ps: ParticleSet, reference: float,
+                   n0: float | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """(fluid, reference_i), (n_wall,) each: a wall particle's fluid kernel sum and the fluid sum
+    it would see submerged.
+
+    reference_i = n0 - sum_{j wall or dummy} W_ij, the part of its own support that boundary
+    particles leave free, clipped to [WET_REFERENCE_FLOOR, 1] x ``reference``. On a
+    straight wall with full dummy layers both are ``reference``. At a wall's free end (the top
+    of a side wall or of a piston) the free part is larger and the straight-wall value is kept,
+    so no wall end turns wet more easily than before. In a concave corner (a tank's bottom
+    corners) the boundary takes about three quarters of the support, and the corner particle is
+    compared with the quarter left to the fluid: with the straight-wall reference it saw 23 %
+    of it and was always dry (p = 0 under 5 kPa of water; docs/solver-notes.md, issue 12).
+    The floor keeps particles buried in the boundary (the bed under the foot of a moving
+    piston, where its dummies and the bed fill the whole support and the free part is ~0 or
+    negative) from turning wet on a sliver of fluid at the edge of their support.
+    Both sums come from the same stencil in one compiled pass.
+    """
+    nw = ps.n_wall
+    fluid = np.empty(nw)
+    boundary = np.empty(nw)
+    if nw == 0:
+        return fluid, boundary
+    if n0 is None:
+        n0 = _number_density_of(stencil, ps)
+    nl = stencil.neighbours
+    _fluid_and_boundary_sums(nl.offsets, nl.indices, stencil.w, ps.n_fluid, ps.n_fluid, ps.n_fluid + nw,
+                             fluid, boundary)
+    return fluid, np.clip(n0 - boundary, WET_REFERENCE_FLOOR * reference, reference)
+
+
+def dry_walls(stencil: Stencil, ps: ParticleSet, reference: float, wet_fraction: float = 0.5,
+              n0: float | None = None) -> np.ndarray:
     """(n_wall,) True for wall particles out of the water.
 
-    A wall particle is wet when the fluid fills at least ``wet_fraction`` of the kernel
-    support it would see on a submerged straight wall (``reference``, from
-    :func:`wall_fluid_reference`). This extends METHOD.md 5.4 rule 2 (no fluid neighbour)
-    to the particles just above the waterline, whose Neumann rows have only fluid below
-    them and would otherwise float to pressures above the surface pressure.
+    A wall particle is wet when it has a fluid neighbour and the fluid fills at least
+    ``wet_fraction`` of the kernel support it would see submerged: ``reference`` (from
+    :func:`wall_fluid_reference`, a straight submerged wall) or, where wall and dummy particles
+    take more of its support than on a straight wall (concave corners), the part they leave
+    free (:func:`wet_references`; ``n0`` is free_surface.reference_number_density, derived
+    from the particle volume when not given). This extends METHOD.md 5.4 rule 2 (no fluid
+    neighbour) to the particles just above the waterline, whose Neumann rows have only fluid
+    below them and would otherwise float to pressures above the surface pressure.
     """
-    out = np.empty(ps.n_wall)
-    nl = stencil.neighbours
-    _fluid_sum(nl.offsets, nl.indices, stencil.w, ps.n_fluid, ps.n_fluid, ps.n_fluid + ps.n_wall, out)
-    return out < wet_fraction * reference
+    fluid, ref = wet_references(stencil, ps, reference, n0)
+    return (fluid <= 0.0) | (fluid < wet_fraction * ref)
 
 
 @numba.njit(cache=True, parallel=True)

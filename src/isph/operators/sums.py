@@ -61,6 +61,76 @@ def divergence(stencil: Stencil, u: np.ndarray, n_rows: int) -> np.ndarray:
     return out
 
 
+#: Fallback threshold of :func:`consistent_divergence` on the normalised determinant of B_i.
+MIN_CORRECTION_DETERMINANT = 0.05
+
+
+@numba.njit(cache=True, parallel=True)
+def _consistent_divergence(offsets, indices, xij, yij, rij, dwdr, volume, u, dmin, n_rows, out, fallback):
+    for i in numba.prange(n_rows):
+        bxx = 0.0
+        bxy = 0.0
+        byx = 0.0
+        byy = 0.0
+        for k in range(offsets[i], offsets[i + 1]):
+            r = rij[k]
+            if r == 0.0:
+                continue
+            g = volume[indices[k]] * dwdr[k] / r  # V_j grad_i W_ij = g r_ij, and x_j - x_i = -r_ij
+            bxx -= g * xij[k] * xij[k]
+            bxy -= g * xij[k] * yij[k]
+            byx -= g * yij[k] * xij[k]
+            byy -= g * yij[k] * yij[k]
+        det = bxx * byy - bxy * byx
+        half_trace = 0.5 * (bxx + byy)
+        ok = half_trace > 0.0 and det > dmin * half_trace * half_trace
+        fallback[i] = not ok
+        if ok:
+            lxx = byy / det
+            lxy = -bxy / det
+            lyx = -byx / det
+            lyy = bxx / det
+        else:  # eq. (13) as it stands
+            lxx = 1.0
+            lxy = 0.0
+            lyx = 0.0
+            lyy = 1.0
+        s = 0.0
+        for k in range(offsets[i], offsets[i + 1]):
+            r = rij[k]
+            if r == 0.0:
+                continue
+            j = indices[k]
+            g = volume[j] * dwdr[k] / r
+            gx = g * xij[k]
+            gy = g * yij[k]
+            s += (u[j, 0] - u[i, 0]) * (lxx * gx + lxy * gy) + (u[j, 1] - u[i, 1]) * (lyx * gx + lyy * gy)
+        out[i] = s
+
+
+def consistent_divergence(stencil: Stencil, u: np.ndarray, n_rows: int) -> tuple[np.ndarray, np.ndarray]:
+    """Eq. (13) with the kernel-gradient correction (Bonet & Lok 1999): exact for linear fields.
+
+        (div u)_i = sum_j V_j (u_j - u_i) . (L_i grad_i W_ij),  L_i = B_i^-1,
+        B_i = sum_j V_j grad_i W_ij (x) (r_j - r_i)
+
+    On a square lattice B = 1.01 I and this is eq. (13) / 1.01. On a strained lattice B is not
+    isotropic: for u = (A x, -A y) eq. (13) gives A (B_xx - B_yy), which changes with the strain
+    by about 0.1 A per unit of stretch at h = 1.3 dx and far more beyond a stretch of 1.5, while
+    the divergence that the projection has to remove in a step is only 2 A^2 dt. In a strained
+    drop that error was +-10-15 % of the centre pressure (docs/solver-notes.md, issue 12). Rows
+    whose normalised det B_i = det B / (tr B / 2)^2 is below MIN_CORRECTION_DETERMINANT (a
+    splash, a thin sheet) keep eq. (13); they are flagged in the second array returned.
+    """
+    nl = stencil.neighbours
+    out = np.empty(n_rows)
+    fallback = np.empty(n_rows, dtype=np.bool_)
+    _consistent_divergence(nl.offsets, nl.indices, nl.xij, nl.yij, nl.rij, stencil.dwdr, stencil.volume,
+                           np.ascontiguousarray(u, dtype=np.float64), MIN_CORRECTION_DETERMINANT, n_rows, out,
+                           fallback)
+    return out, fallback
+
+
 @numba.njit(cache=True, parallel=True)
 def _viscous(offsets, indices, rij, dwdr, volume, u, nu, eta2, n_rows, out):
     for i in numba.prange(n_rows):
