@@ -16,7 +16,7 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
-from isph.config import CaseError, case_from_dict
+from isph.config import case_from_dict
 from isph.free_surface import MPAMDetector, reference_number_density
 from isph.initial_state import build_particles
 from isph.kernels import get_kernel
@@ -121,9 +121,6 @@ def strained_drop_errors(radius, dx, a0, dt, t_end, solver):
     return err, a[-1] / radius
 
 
-@pytest.mark.xfail(strict=True, raises=AssertionError,
-                   reason="issue 12: needs the collision rule limited to pairs with a particle of imposed "
-                          "pressure (collisions.py, stepping.py; docs/solver-notes.md)")
 def test_the_centre_pressure_of_a_strained_drop_never_collapses():
     # R = 20 dx, a/R -> 1.53, the solver's defaults. With the collision rule on every pair the
     # centre pressure fell to 0 (-125 %) from a/R = 1.26 to 1.5, while the compressed spacing was
@@ -133,10 +130,6 @@ def test_the_centre_pressure_of_a_strained_drop_never_collapses():
     assert np.abs(err).max() < 0.25
 
 
-@pytest.mark.xfail(strict=True, raises=(AssertionError, CaseError),
-                   reason="issue 12: needs the collision rule limited to pairs with a particle of imposed "
-                          "pressure and solver.ppe.divergence = 'consistent' (operators.sums."
-                          "consistent_divergence in stepping.py; docs/solver-notes.md)")
 def test_the_centre_pressure_of_a_strained_drop_is_within_5_percent_of_the_exact_ellipse():
     # R = 30 dx, a/R -> 1.53, no shifting (the paper does not shift; with Lind shifting and no
     # velocity correction the centre pressure is off by up to 11 %). Measured: at most 4.0 %

@@ -113,6 +113,9 @@ class PPE:
     density_invariance: str = _f("interior", "str", "", "where the density-invariance source acts: interior = "
                                  "not where the free surface truncates the kernel support; everywhere",
                                  choices=("interior", "everywhere"))
+    divergence: str = _f("sph", "str", "", "divergence of u* in the PPE source: sph = eq. (13); consistent = "
+                         "eq. (13) with the kernel-gradient correction, exact for linear velocity fields (also on "
+                         "strained lattices)", choices=("sph", "consistent"))
     laplacian: str = _f("corrected", "str", "", "corrected = eq. (15) made exact for linear fields where the "
                         "support is truncated; corrected_near_surface = only next to the free surface; shao_lo = eq. (15) "
                         "as published", choices=("corrected", "corrected_near_surface", "shao_lo"))

@@ -24,7 +24,7 @@ from .collisions import collide
 from .free_surface import make_detector, near_surface, reference_number_density, surface_pressure
 from .kernels import Kernel, get_kernel
 from .operators import GradientScheme, Stencil, get_scheme
-from .operators.sums import divergence, kernel_sum, viscous_acceleration
+from .operators.sums import consistent_divergence, divergence, kernel_sum, viscous_acceleration
 from .particles import ParticleSet
 from .pressure import PressureSolver, SolveReport
 from .shifting import shift_particles
@@ -84,6 +84,7 @@ class Model:
     collisions: bool = True
     tension_passes: int = 2
     tension_release: str = "carry"
+    divergence: str = "sph"
     tension_tolerance: float = 1.0  # rho0 |g| dx
     viscous_positions: str = "intermediate"
     collision_distance: float = 0.8
@@ -120,7 +121,7 @@ class Model:
             shifting_speed=sol.shifting.speed, shifting_velocity_correction=sol.shifting.velocity_correction,
             collisions=sol.collisions.enabled,
             collision_distance=sol.collisions.distance, tension_passes=fs.tension_passes,
-            tension_release=fs.tension_release, tension_tolerance=fs.tension_tolerance,
+            tension_release=fs.tension_release, tension_tolerance=fs.tension_tolerance, divergence=ppe.divergence,
             restitution=sol.collisions.restitution, viscous_positions=sol.viscous_positions,
         )
 
@@ -187,13 +188,14 @@ def step(ps: ParticleSet, model: Model, dt: float, timer: StageTimer, tau: float
             x_star[:nf] += visc * dt_p * dt_p
     with timer("operators"):
         rho_star = kernel_sum(st, ps.m, nf)
-        dry = dry_walls(st, ps, model.wall_fluid_reference, model.wet_fraction)
+        dry = dry_walls(st, ps, model.wall_fluid_reference, model.wet_fraction, model.n0)
         u_div = divergence_velocity(st, ps, u_star, model.gravity, dt_p, model.divergence_velocity, dry)
         # dry walls count as air: no neighbours in the divergence (a surge running over a dry,
         # resting bed would otherwise read the bed as a velocity jump), nor for the detector
         # (the toe of a surge over a dry bed is a surface particle)
         st_dry = pressure_stencil(st, ps, dry)
-        div_u = divergence(st_dry, u_div, nf)
+        div_u = consistent_divergence(st_dry, u_div, nf)[0] if model.divergence == "consistent" else \
+            divergence(st_dry, u_div, nf)
     with timer("free_surface"):
         surface = model.detector.detect(st_dry, nf, model.n0, model.dx)
     st_p = st_dry  # the PPE and the pressure gradient see dry walls as air too
@@ -244,7 +246,8 @@ def step(ps: ParticleSet, model: Model, dt: float, timer: StageTimer, tau: float
         else:  # a shortened step: the full step's accelerations, over dt
             u_new = u_n + (dt / dt_p) * (u_star[:nf] - u_n) - (dt / model.rho0) * grad_p
         if model.collisions:
-            collide(st_p, u_new, nf, model.dx, model.collision_distance, model.restitution)
+            collide(st_p, u_new, nf, model.dx, model.collision_distance, model.restitution,
+                    dirichlet[:nf] | released)
         ps.x[:nf] += 0.5 * (u_n + u_new) * dt
         ps.u[:nf] = u_new
         if model.shifting:
