@@ -5,9 +5,11 @@
        (by default (14) is evaluated on the r* neighbour list too, so one search serves the step;
        ``solver.viscous_positions = "current"`` searches at r_n first, as the paper orders it)
     3. free-surface flags (p = 0 there)
-    4. PPE (11) with the Laplacian (15), wall rows (16); solve for p_{n+1}
+    4. PPE (11) with the Laplacian (15), wall rows (16); solve for p_{n+1} (isph.linear_solvers),
+       and release fluid next to the surface from tension (isph.tension)
     5. grad p_{n+1} with the selected scheme - the only place the scheme enters
-    6. u_{n+1} = u* - dt/rho0 grad p_{n+1};  r_{n+1} = r_n + (u_n + u_{n+1}) dt / 2        (6)-(8)
+    6. u_{n+1} = u* - dt/rho0 grad p_{n+1} (collision rule on surface pairs);
+       r_{n+1} = r_n + (u_n + u_{n+1}) dt / 2                                                   (6)-(8)
     7. optional particle shifting; the kinematic no-penetration guard of walls.py
 """
 
@@ -148,7 +150,7 @@ class StepReport:
     n_gradient_fallback: int
     n_wall_guarded: int
     max_speed: float
-    ppe_solves: int = 1  # 1 + the tension passes that found something to release
+    ppe_solves: int = 1  # 1 + the re-solves of the tension release
     ppe_iterations: int = 0  # Krylov iterations of all the step's solves
     max_speed_body: float = 0.0  # largest speed of the fluid that is not spray (SPRAY_NEIGHBOURS)
 
@@ -178,7 +180,7 @@ def step(ps: ParticleSet, model: Model, dt: float, timer: StageTimer, tau: float
             x_star[:nf] += u_star[:nf] * dt_p
         with timer("neighbours"):
             st = Stencil.build(x_star, volume, model.h, model.kernel)
-    else:  # eq. (14) on the neighbour list at r* = r_n + (u_n + g dt_p) dt_p: one search per step
+    else:  # eq. (14) on the neighbour list at r* = r_n + (u_n + g dt) dt: one search per step
         x_star[:nf] += (u_n + model.gravity[None, :] * dt_p) * dt_p
         with timer("neighbours"):
             st = Stencil.build(x_star, volume, model.h, model.kernel)
@@ -220,20 +222,17 @@ def step(ps: ParticleSet, model: Model, dt: float, timer: StageTimer, tau: float
         released = model.tension.start(A, b, candidates, ps.released, diag)
     n_fixed = int(np.count_nonzero(dirichlet | degenerate))
     n_degenerate = int(np.count_nonzero(degenerate))
-    with timer("ppe_solve"):
-        model.pressure.new_step()
-        p_unk, report = model.pressure.solve(A, b, ps.p[:nu_], n_fixed + int(np.count_nonzero(released)),
-                                             n_degenerate)
-    n_solves, n_iterations = 1, report.iterations
 
-    def resolve(A, b, x0):
+    def solve(A, b, x0):
         return model.pressure.solve(A, b, x0, n_fixed + int(np.count_nonzero(released)), n_degenerate)
 
     with timer("ppe_solve"):
-        p_unk, released, more, more_its, last = model.tension.apply(A, b, p_unk, candidates, released, diag, resolve)
-    if last is not None:
-        report = last
-    n_solves, n_iterations = n_solves + more, n_iterations + more_its
+        model.pressure.new_step()
+        p_unk, report = solve(A, b, ps.p[:nu_])
+        # no tension next to the surface: the passes of the tension release (isph.tension)
+        p_unk, released, more, more_its, last = model.tension.apply(A, b, p_unk, candidates, released, diag, solve)
+    n_solves, n_iterations = 1 + more, report.iterations + more_its
+    report = last or report
     carried = model.tension.finish(released, p_unk)
     with timer("operators"):
         p = np.empty(ps.n)
