@@ -172,8 +172,8 @@ def test_non_finite_values_are_caught_the_step_they_appear(tmp_path, monkeypatch
     real_step = simulation.step
     calls = {"n": 0}
 
-    def poisoned(ps, model, dt, timer):
-        report = real_step(ps, model, dt, timer)
+    def poisoned(ps, model, dt, timer, tau=None):
+        report = real_step(ps, model, dt, timer, tau)
         calls["n"] += 1
         if calls["n"] == 3:
             ps.u[4] = np.nan

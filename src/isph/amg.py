@@ -206,6 +206,8 @@ def _residual_sub(ptr, idx, val, p0, z0, n, x, b, r, o):
 def _gs_block(ptr, idx, val, p0, z0, x, b, o, lo, hi, xold, hybrid, backward):
     """A Gauss-Seidel sweep over rows lo..hi-1; with ``hybrid``, values of rows outside the block
     are taken from ``xold`` (before the sweep)."""
+    src = xold if hybrid else x
+    width = U(hi - lo) if hybrid else U(1 << 62)
     for s in range(hi - lo):
         i = hi - 1 - s if backward else lo + s
         diag = 0.0
@@ -216,10 +218,10 @@ def _gs_block(ptr, idx, val, p0, z0, x, b, o, lo, hi, xold, hybrid, backward):
             a = val[q]
             if j == i:
                 diag += a
-            elif hybrid and (j < lo or j >= hi):
-                acc -= a * xold[U(o + j)]
-            else:
+            elif U(j - lo) < width:  # inside the block (one unsigned comparison)
                 acc -= a * x[U(o + j)]
+            else:
+                acc -= a * src[U(o + j)]
         if diag != 0.0:
             x[U(o + i)] = acc / diag
 

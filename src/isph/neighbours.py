@@ -85,27 +85,32 @@ def _bin_particles(x, y, x0, y0, cell, nx, ny):
     return cell_of, cell_start, sorted_ids
 
 
+#: indices are cast to unsigned in the hot loops: Numba then skips its negative-index wrap-around
+#: test (the search ran at 32 ns per pair with signed indices)
+_U = numba.uint64
+
+
 @numba.njit(cache=True, parallel=True)
 def _count_pass(xs, ys, r2max, cell_of, cell_start, sorted_ids, nx, ny, counts):
     """Neighbours of every particle; particles visited in cell order for locality."""
     n = xs.shape[0]
     for s in numba.prange(n):
-        i = sorted_ids[s]
-        c = cell_of[i]
+        i = sorted_ids[_U(s)]
+        c = cell_of[_U(i)]
         cx = c % nx
         cy = c // nx
-        xi = xs[s]
-        yi = ys[s]
+        xi = xs[_U(s)]
+        yi = ys[_U(s)]
         k = 0
         for gy in range(max(cy - 1, 0), min(cy + 2, ny)):
             for gx in range(max(cx - 1, 0), min(cx + 2, nx)):
                 g = gy * nx + gx
-                for t in range(cell_start[g], cell_start[g + 1]):
-                    dx = xi - xs[t]
-                    dy = yi - ys[t]
+                for t in range(cell_start[_U(g)], cell_start[_U(g + 1)]):
+                    dx = xi - xs[_U(t)]
+                    dy = yi - ys[_U(t)]
                     if dx * dx + dy * dy < r2max:
                         k += 1
-        counts[i] = k
+        counts[_U(i)] = k
 
 
 @numba.njit(cache=True, parallel=True)
@@ -113,25 +118,26 @@ def _fill_pass(xs, ys, r2max, cell_of, cell_start, sorted_ids, nx, ny, offsets, 
     """Write the CSR rows counted by :func:`_count_pass` (same test, same order)."""
     n = xs.shape[0]
     for s in numba.prange(n):
-        i = sorted_ids[s]
-        c = cell_of[i]
+        i = sorted_ids[_U(s)]
+        c = cell_of[_U(i)]
         cx = c % nx
         cy = c // nx
-        xi = xs[s]
-        yi = ys[s]
-        k = offsets[i]
+        xi = xs[_U(s)]
+        yi = ys[_U(s)]
+        k = offsets[_U(i)]
         for gy in range(max(cy - 1, 0), min(cy + 2, ny)):
             for gx in range(max(cx - 1, 0), min(cx + 2, nx)):
                 g = gy * nx + gx
-                for t in range(cell_start[g], cell_start[g + 1]):
-                    dx = xi - xs[t]
-                    dy = yi - ys[t]
+                for t in range(cell_start[_U(g)], cell_start[_U(g + 1)]):
+                    dx = xi - xs[_U(t)]
+                    dy = yi - ys[_U(t)]
                     d2 = dx * dx + dy * dy
                     if d2 < r2max:
-                        indices[k] = sorted_ids[t]
-                        xij[k] = dx
-                        yij[k] = dy
-                        rij[k] = np.sqrt(d2)
+                        q = _U(k)
+                        indices[q] = sorted_ids[_U(t)]
+                        xij[q] = dx
+                        yij[q] = dy
+                        rij[q] = np.sqrt(d2)
                         k += 1
 
 

@@ -21,6 +21,8 @@ import numba
 from .base import GradientScheme
 from .stencil import SFDI_MIN_DETERMINANT, Stencil, fallback_row, sym3_inverse, sym3_min_eigenvalue
 
+U = numba.uint64
+
 #: Fallback threshold on lambda_min(M / M_11) for C1_KI and MLS (METHOD.md 6.5).
 MIN_MOMENT_EIGENVALUE = 0.03
 
@@ -39,10 +41,10 @@ def _c1ki_coefficients(offsets, indices, xij, yij, rij, w, dwdr, volume, h, lmin
         e = 0.0
         f = 0.0
         m = 0
-        for k in range(lo, hi):
+        for k in range(U(lo), U(hi)):  # unsigned: no wrap-around test on every access
             if rij[k] > 0.0:
                 m += 1
-            om = w[k] * volume[indices[k]]
+            om = w[k] * volume[U(indices[k])]
             xs = -xij[k] * ih
             ys = -yij[k] * ih
             a += om
@@ -60,8 +62,8 @@ def _c1ki_coefficients(offsets, indices, xij, yij, rij, w, dwdr, volume, h, lmin
             fallback[i] = True
             continue
         det, i00, i01, i02, i11, i12, i22 = sym3_inverse(a, b, c, d, e, f)
-        for k in range(lo, hi):
-            om = w[k] * volume[indices[k]] * ih
+        for k in range(U(lo), U(hi)):
+            om = w[k] * volume[U(indices[k])] * ih
             xs = -xij[k] * ih
             ys = -yij[k] * ih
             cx[k] = om * (i01 + i11 * xs + i12 * ys)
