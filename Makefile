@@ -43,8 +43,10 @@ wave-studies: $(STAMP)
 	$(BIN)/isph study solitary_impact --out runs/studies/solitary_impact || status=1; \
 	exit $$status
 
+# the solver benchmark (steps from 1e4 to 1e6 particles) and whole runs (the paper's dam break to 1.7 s, its
+# first 0.5 s at 30k particles): several minutes (docs/performance.md)
 bench: $(STAMP)
-	$(BIN)/isph bench solver --out runs/bench
+	$(BIN)/isph bench solver run --out runs/bench
 
 accuracy: $(STAMP)
 	$(BIN)/isph accuracy --out runs/accuracy

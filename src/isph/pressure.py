@@ -40,6 +40,8 @@ from .operators.sums import ETA2_OVER_H2
 from .particles import Kind
 
 _DUMMY = np.int8(Kind.DUMMY)
+#: unsigned indices in the assembly's loops: Numba then skips its negative-index wrap-around test
+U = numba.uint64
 
 
 class PressureSolveError(RuntimeError):
@@ -89,43 +91,43 @@ def _assemble(offsets, indices, xij, yij, rij, w, dwdr, kind, owner, dirichlet, 
             bx = 0.0
             by = 0.0
             if use_corr:
-                for k in range(lo, hi):
+                for k in range(U(lo), U(hi)):
                     r = rij[k]
                     if r > 0.0:
-                        a = 2.0 * volume[indices[k]] * r * dwdr[k] / (r * r + eta2)
+                        a = 2.0 * volume[U(indices[k])] * r * dwdr[k] / (r * r + eta2)
                         bx -= a * xij[k]  # b_i = sum_j a_ij r_ji
                         by -= a * yij[k]
             diag_slot = -1
             diag = 0.0
             bi = -source[i]
-            for k in range(lo, hi):
+            for k in range(U(lo), U(hi)):
                 j = indices[k]
                 r = rij[k]
                 e = 0.0  # coefficient of p_j in the row (times -1)
                 if r > 0.0:
-                    coef = -2.0 * volume[j] * r * dwdr[k] / (r * r + eta2)
+                    coef = -2.0 * volume[U(j)] * r * dwdr[k] / (r * r + eta2)
                     diag += coef
                     e = -coef
                 if use_corr:
                     e -= bx * gx_tmp[k] + by * gy_tmp[k]
                 if j == i and r == 0.0:
-                    diag_slot = k
+                    diag_slot = numba.int64(k)
                     diag += e
                     cols[k] = i
                     data[k] = 0.0
                     continue
                 target = j
-                if kind[j] == 2:
-                    target = owner[j]
-                    bi -= e * dummy_offset[j]
+                if kind[U(j)] == 2:
+                    target = owner[U(j)]
+                    bi -= e * dummy_offset[U(j)]
                 cols[k] = target
                 data[k] = e
             data[diag_slot] += diag
             rhs[i] = bi
         elif wall_extrapolated:  # wall row: p_i = sum_f W (p_f + f . r_if) / sum_f W (Adami et al. 2012)
             sw = 0.0
-            for k in range(lo, hi):
-                if kind[indices[k]] == 0:
+            for k in range(U(lo), U(hi)):
+                if kind[U(indices[k])] == 0:
                     sw += w[k]
             if sw <= 0.0:
                 degenerate[i] = True
@@ -135,11 +137,11 @@ def _assemble(offsets, indices, xij, yij, rij, w, dwdr, kind, owner, dirichlet, 
             fx = wall_force[i, 0]
             fy = wall_force[i, 1]
             b = 0.0
-            for k in range(lo, hi):
+            for k in range(U(lo), U(hi)):
                 j = indices[k]
-                cols[k] = j if kind[j] != 2 else i
+                cols[k] = j if kind[U(j)] != 2 else i
                 data[k] = 0.0
-                if kind[j] == 0:
+                if kind[U(j)] == 0:
                     data[k] = -inv * w[k]
                     b += inv * w[k] * (fx * xij[k] + fy * yij[k])
                 if j == i:
@@ -152,9 +154,9 @@ def _assemble(offsets, indices, xij, yij, rij, w, dwdr, kind, owner, dirichlet, 
                 continue
             nx = normal[i, 0]
             ny = normal[i, 1]
-            for k in range(lo, hi):
+            for k in range(U(lo), U(hi)):
                 j = indices[k]
-                cols[k] = j if kind[j] != 2 else i
+                cols[k] = j if kind[U(j)] != 2 else i
                 data[k] = -inv_h * (nx * gx_tmp[k] + ny * gy_tmp[k])
             rhs[i] = -inv_h * wall_rhs[i]
 
