@@ -8,7 +8,7 @@ import pytest
 import scipy.sparse as sp
 
 from isph import amg
-from isph.linear_solvers import CompiledAMGSolver, make_linear_solver
+from isph.linear_solvers import REBUILD_COST, CompiledAMGSolver, make_linear_solver
 from isph.pressure import fix_rows, unconstrained_pressure
 
 
@@ -97,10 +97,26 @@ def test_a_kept_hierarchy_that_slows_the_solve_is_rebuilt():
     _, slow = solver.solve(B, b, np.zeros_like(b))
     solver.new_step()
     _, after = solver.solve(B, b, np.zeros_like(b))
-    if slow.iterations > 1.5 * first.iterations + 2:
+    if slow.iterations > 1.5 * first.iterations + 2 or slow.iterations - first.iterations >= REBUILD_COST:
         assert after.rebuilt
     else:  # the old hierarchy still did: kept
         assert not after.rebuilt
+
+
+def test_a_kept_hierarchy_is_rebuilt_once_its_extra_iterations_add_up_to_a_set_up():
+    A = _poisson(48, nonsymmetric=False)
+    solver = CompiledAMGSolver(1e-8, 200, "ruge_stuben", reuse_steps=1000)
+    b = A @ np.ones(A.shape[0])
+    _, first = solver.solve(A, b, np.zeros_like(b))
+    solver.kept.fresh_iterations = first.iterations - 2  # pretend each later solve needs 2 more
+    rebuilt_at = None
+    for k in range(1, 10):
+        solver.new_step()
+        _, st = solver.solve(A, b, np.zeros_like(b))
+        if st.rebuilt:
+            rebuilt_at = k
+            break
+    assert rebuilt_at == REBUILD_COST // 2 + 1  # 2 extra iterations a solve: the set-up's worth after 4
 
 
 def test_fixed_rows_become_dirichlet_rows_and_the_jacobi_estimate_reads_the_original_row():

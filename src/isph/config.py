@@ -107,9 +107,9 @@ class PPE:
     smoothing_sweeps: int = _f(1, "int", "", "Gauss-Seidel sweeps before and after the coarse correction on each "
                                "level (compiled backend; 1 = forward before, backward after; 2 = symmetric, as "
                                "pyamg)", lo=1, hi=4)
-    amg_reuse: int = _f(10, "int", "steps", "keep the AMG hierarchy for up to this many steps (rebuilt before the "
-                        "next solve once one needs more than 1.5 times its first count + 2 iterations); "
-                        "0 = rebuild every step", lo=0, hi=1000)
+    amg_reuse: int = _f(50, "int", "steps", "keep the AMG hierarchy for up to this many steps (rebuilt sooner once "
+                        "its solves needed 8 iterations more than its first one, summed, or one needed more than "
+                        "1.5 times its first count + 2); 0 = rebuild every step", lo=0, hi=1000)
     density_invariance: str = _f("interior", "str", "", "where the density-invariance source acts: interior = "
                                  "not where the free surface truncates the kernel support; everywhere",
                                  choices=("interior", "everywhere"))

@@ -12,10 +12,12 @@ resumed run stays bitwise identical.
   preconditioner (or none), the reference implementation.
 * ``direct``: SuperLU (small cases only).
 
-Hierarchy reuse (both AMG back-ends): a hierarchy is rebuilt when it is ``reuse_steps`` steps
-old, when a solve with it needed more than ``1.5 n_fresh + 2`` iterations (``n_fresh`` the
-count of its first solve), or at once when a solve with a kept hierarchy failed (that solve
-is then repeated with a fresh one).
+Hierarchy reuse (both AMG back-ends): a hierarchy is rebuilt before the next solve when it is
+``reuse_steps`` steps old, when the iterations its solves needed beyond ``n_fresh`` (the count of
+its first solve) add up to ``REBUILD_COST`` (what a rebuild costs, in iterations), or when one solve
+needed more than ``1.5 n_fresh + 2``; and at once when a solve with a kept hierarchy failed (that
+solve is then repeated with a fresh one). The rule counts iterations, not seconds, so that a run
+gives the same bits every time (and after a resume).
 """
 
 from __future__ import annotations
@@ -29,6 +31,10 @@ import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
 from . import amg
+
+#: a Ruge-Stuben set-up with its LU costs about 8-10 BiCGStab iterations of the same matrix (23 ms
+#: against 2.4 ms at 7.8k unknowns, 0.2 s against 25 ms at 87k; docs/solver-notes.md)
+REBUILD_COST = 8
 
 
 @dataclass(frozen=True)
@@ -51,7 +57,8 @@ class _KeptHierarchy:
         self.source = None  # the matrix it was built from (for checkpoints)
         self.age = 0
         self.fresh_iterations: int | None = None
-        self.stale = False  # set when a solve with it was slow: rebuild before the next one
+        self.excess = 0  # iterations beyond fresh_iterations, summed over its solves
+        self.stale = False  # set when its solves got slow: rebuild before the next one
 
     def new_step(self) -> None:
         if self.hierarchy is not None:
@@ -63,7 +70,8 @@ class _KeptHierarchy:
         if fresh or h is None or self.stale or self.size != A.shape[0] or self.age >= self.reuse_steps:
             A = A.copy()
             A.sum_duplicates()  # the AMG set-up needs a canonical matrix
-            self.hierarchy, self.source, self.age, self.fresh_iterations, self.stale = self._build(A), A, 0, None, False
+            self.hierarchy, self.source, self.age, self.fresh_iterations = self._build(A), A, 0, None
+            self.excess, self.stale = 0, False
             return self.hierarchy, True
         return h, False
 
@@ -74,7 +82,9 @@ class _KeptHierarchy:
     def record(self, iterations: int, fresh: bool) -> None:
         if fresh or self.fresh_iterations is None:
             self.fresh_iterations = iterations
-        elif iterations > 1.5 * self.fresh_iterations + 2:
+            return
+        self.excess += max(0, iterations - self.fresh_iterations)
+        if iterations > 1.5 * self.fresh_iterations + 2 or self.excess >= REBUILD_COST:
             self.stale = True
 
     def drop(self) -> None:
@@ -84,7 +94,7 @@ class _KeptHierarchy:
         if self.hierarchy is None:
             return None
         return {"matrix": self.source, "age": int(self.age), "iterations": self.fresh_iterations,
-                "stale": bool(self.stale)}
+                "excess": int(self.excess), "stale": bool(self.stale)}
 
     def restore(self, state: dict | None) -> None:
         if state is None or state.get("matrix") is None:
@@ -93,6 +103,7 @@ class _KeptHierarchy:
         A = state["matrix"]
         self.hierarchy, self.source = self._build(A), A
         self.age, self.fresh_iterations = int(state["age"]), state["iterations"]
+        self.excess = int(state.get("excess", 0))
         self.stale = bool(state.get("stale", False))
 
 
