@@ -16,6 +16,10 @@ import numpy as np
 
 from .stencil import Stencil
 
+#: the neighbour loops index with unsigned integers: Numba then skips its negative-index wrap-around
+#: test on every access
+U = numba.uint64
+
 #: eta^2 / h^2 in eqs. (14)-(15).
 ETA2_OVER_H2 = 0.01
 
@@ -24,8 +28,8 @@ ETA2_OVER_H2 = 0.01
 def _kernel_sum(offsets, indices, w, weight, n_rows, out):
     for i in numba.prange(n_rows):
         s = 0.0
-        for k in range(offsets[i], offsets[i + 1]):
-            s += weight[indices[k]] * w[k]
+        for k in range(U(offsets[i]), U(offsets[i + 1])):
+            s += weight[U(indices[k])] * w[k]
         out[i] = s
 
 
@@ -42,11 +46,11 @@ def kernel_sum(stencil: Stencil, weight: np.ndarray, n_rows: int | None = None) 
 def _divergence(offsets, indices, xij, yij, rij, dwdr, volume, u, n_rows, out):
     for i in numba.prange(n_rows):
         s = 0.0
-        for k in range(offsets[i], offsets[i + 1]):
+        for k in range(U(offsets[i]), U(offsets[i + 1])):
             r = rij[k]
             if r == 0.0:
                 continue
-            j = indices[k]
+            j = U(indices[k])
             g = dwdr[k] / r
             s += volume[j] * ((u[i, 0] - u[j, 0]) * xij[k] + (u[i, 1] - u[j, 1]) * yij[k]) * g
         out[i] = -s
@@ -72,11 +76,11 @@ def _consistent_divergence(offsets, indices, xij, yij, rij, dwdr, volume, u, dmi
         bxy = 0.0
         byx = 0.0
         byy = 0.0
-        for k in range(offsets[i], offsets[i + 1]):
+        for k in range(U(offsets[i]), U(offsets[i + 1])):
             r = rij[k]
             if r == 0.0:
                 continue
-            g = volume[indices[k]] * dwdr[k] / r  # V_j grad_i W_ij = g r_ij, and x_j - x_i = -r_ij
+            g = volume[U(indices[k])] * dwdr[k] / r  # V_j grad_i W_ij = g r_ij, and x_j - x_i = -r_ij
             bxx -= g * xij[k] * xij[k]
             bxy -= g * xij[k] * yij[k]
             byx -= g * yij[k] * xij[k]
@@ -96,11 +100,11 @@ def _consistent_divergence(offsets, indices, xij, yij, rij, dwdr, volume, u, dmi
             lyx = 0.0
             lyy = 1.0
         s = 0.0
-        for k in range(offsets[i], offsets[i + 1]):
+        for k in range(U(offsets[i]), U(offsets[i + 1])):
             r = rij[k]
             if r == 0.0:
                 continue
-            j = indices[k]
+            j = U(indices[k])
             g = volume[j] * dwdr[k] / r
             gx = g * xij[k]
             gy = g * yij[k]
@@ -136,11 +140,11 @@ def _viscous(offsets, indices, rij, dwdr, volume, u, nu, eta2, n_rows, out):
     for i in numba.prange(n_rows):
         sx = 0.0
         sy = 0.0
-        for k in range(offsets[i], offsets[i + 1]):
+        for k in range(U(offsets[i]), U(offsets[i + 1])):
             r = rij[k]
             if r == 0.0:
                 continue
-            j = indices[k]
+            j = U(indices[k])
             f = 2.0 * volume[j] * r * dwdr[k] / (r * r + eta2)
             sx += f * (u[i, 0] - u[j, 0])
             sy += f * (u[i, 1] - u[j, 1])
@@ -165,14 +169,14 @@ def _surface_indicators(offsets, indices, xij, yij, rij, w, dwdr, volume, dx, n_
         sy = 0.0
         d = 0.0
         c = 0
-        for k in range(offsets[i], offsets[i + 1]):
+        for k in range(U(offsets[i]), U(offsets[i + 1])):
             s += w[k]
             sx -= w[k] * xij[k]  # x_ji = -x_ij
             sy -= w[k] * yij[k]
             r = rij[k]
             if r > 0.0:
                 c += 1
-                d -= volume[indices[k]] * r * dwdr[k]
+                d -= volume[U(indices[k])] * r * dwdr[k]
         n_sum[i] = s
         fx[i] = sx / (dx * s) if s > 0.0 else 0.0
         fy[i] = sy / (dx * s) if s > 0.0 else 0.0
