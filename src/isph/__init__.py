@@ -4,10 +4,37 @@ Implements the C1_KI ISPH method of Zheng, Ma, Shao & Khayyer (2017), Water 9:40
 """
 
 import os as _os
+import time as _time
 
 # Numba's OpenMP threads spin while idle by default; on a loaded machine that made the
-# compiled loops 15-20x slower (docs/performance.md). BLAS threads fight the same cores
-# in the Krylov solver's vector operations. Both defaults can be overridden by the user.
+# compiled loops 15-20x slower (docs/performance.md), so they sleep (PASSIVE). Sleeping costs a
+# wake-up at every parallel loop, and the PPE solve of a laptop-sized run has dozens per
+# iteration: on 2 threads it was no faster than on 1. When the machine has an idle core for
+# each of our threads at start (no other runnable process in /proc/loadavg beyond the cores our
+# threads leave free), a short spin (1e5 rounds) bridges those gaps: the solve at 7,800 unknowns
+# 20.2 -> 16.0 ms; under load it would be 3x slower than sleeping, so it is not used then.
+# Results do not depend on this (only timings); set OMP_WAIT_POLICY or GOMP_SPINCOUNT yourself to
+# choose. BLAS threads fight the same cores in the Krylov solver's vector operations. Every
+# default can be overridden by the user.
+
+
+def _idle_cores_for_our_threads() -> bool:
+    cores = _os.cpu_count() or 1
+    try:
+        threads = int(_os.environ.get("NUMBA_NUM_THREADS", cores))
+        runnable = []  # processes running now, this one included; the least of a few looks (10 ms)
+        for _ in range(5):
+            with open("/proc/loadavg") as fh:
+                runnable.append(int(fh.read().split()[3].split("/")[0]))
+            _time.sleep(0.002)
+        runnable = min(runnable)
+    except (OSError, ValueError, IndexError):
+        return False
+    return threads > 1 and (runnable - 1) + threads <= cores
+
+
+if "OMP_WAIT_POLICY" not in _os.environ and "GOMP_SPINCOUNT" not in _os.environ and _idle_cores_for_our_threads():
+    _os.environ["GOMP_SPINCOUNT"] = "100000"
 _os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
 _os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 _os.environ.setdefault("MKL_NUM_THREADS", "1")

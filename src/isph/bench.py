@@ -234,7 +234,8 @@ RUNS = (
 def bench_run(runs=RUNS, out_dir: Path | None = None, progress: bool = True) -> list[RunBenchRecord]:
     """Time whole runs through the run loop (probes, snapshots and checkpoints as in `isph run`), after a
     short warm-up run that loads every compiled kernel. Wall time is the loop's (summary.json), without
-    the imports and the particle set-up."""
+    the imports and the particle set-up. The run directories are kept under ``out_dir`` (run0, run1, ...)
+    when it is given."""
     import tempfile
 
     from .cases import load_case

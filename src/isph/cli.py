@@ -207,7 +207,8 @@ def _cmd_bench(args) -> int:
     if "run" in targets:
         from .bench import bench_run, format_run_records
 
-        runs = bench_run(progress=not getattr(args, "quiet", False))
+        runs = bench_run(out_dir=args.out / "runs" if args.out is not None else None,
+                         progress=not getattr(args, "quiet", False))
         print(format_run_records(runs))
     memory = []
     if "memory" in targets:
