@@ -175,7 +175,7 @@ def pressure_stencil(stencil: Stencil, ps: ParticleSet, dry: np.ndarray) -> Sten
 
 
 @numba.njit(cache=True, parallel=True)
-def _keep_off_walls(offsets, indices, kind, x, u, normal, n_fluid, line_offset, clearance, moved):
+def _keep_off_walls(offsets, indices, kind, x, u, normal, n_fluid, line_offset, clearance, deepest, moved):
     for i in numba.prange(n_fluid):
         best = 1e300
         w = -1
@@ -193,7 +193,7 @@ def _keep_off_walls(offsets, indices, kind, x, u, normal, n_fluid, line_offset, 
         nx = normal[w, 0]
         ny = normal[w, 1]
         s = (x[i, 0] - x[w, 0]) * nx + (x[i, 1] - x[w, 1]) * ny - line_offset
-        if s < clearance:
+        if deepest < s < clearance:
             x[i, 0] += (clearance - s) * nx
             x[i, 1] += (clearance - s) * ny
             un = (u[i, 0] - u[w, 0]) * nx + (u[i, 1] - u[w, 1]) * ny
@@ -211,11 +211,18 @@ def keep_off_walls(stencil: Stencil, ps: ParticleSet, dx: float, clearance: floa
     The pressure Neumann condition keeps particles off walls in smooth flow; where the
     flow is singular (the toe of a collapsing column, splashes landing on a wall) a linear
     gradient fit cannot, and without this guard particles drift through the wall layer.
+
+    Only particles less than one smoothing length h behind their clearance are put back: a step
+    moves no particle farther than h (the run's Courant check), so one deeper behind the wall line
+    came round the wall's end - spray that spilled over the top of a tank wall and fell on its far
+    side. Putting those back teleported them through the wall, and two of them, side by side, onto
+    the same point (0.002 dx apart): when they turned interior the PPE gave them 617 kPa and the
+    dam break stopped at t = 1.39 s (issue 12).
     """
     moved = np.empty(ps.n_fluid, dtype=np.bool_)
     nl = stencil.neighbours
     _keep_off_walls(nl.offsets, nl.indices, ps.kind, ps.x, ps.u, ps.normal, ps.n_fluid, 0.5 * dx,
-                    float(clearance), moved)
+                    float(clearance), float(clearance) - stencil.h, moved)
     return int(np.count_nonzero(moved))
 
 

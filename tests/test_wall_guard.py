@@ -1,0 +1,48 @@
+"""The kinematic no-penetration guard (walls.keep_off_walls): it puts back fluid that slipped into the
+wall layer, and leaves alone fluid that came round a wall's end (spray over the top of a tank wall)."""
+
+import numpy as np
+import pytest
+
+from isph.config import case_from_dict
+from isph.initial_state import build_particles
+from isph.operators.stencil import Stencil
+from isph.walls import keep_off_walls
+
+DX = 0.02
+
+
+def _tank_with(extra):
+    """A tank 0.4 m wide with walls 0.2 m high, a few rows of water, and extra fluid particles at
+    ``extra`` (replacing the last ones)."""
+    case = case_from_dict({
+        "name": "guard", "resolution": {"dx": DX}, "time": {"t_end": 0.01, "dt": 1e-3},
+        "walls": [{"name": "tank", "points": [[0.0, 0.2], [0.0, 0.0], [0.4, 0.0], [0.4, 0.2]]}],
+        "fluid": [{"name": "water", "min": [0.0, 0.0], "max": [0.4, 0.06]}]})
+    ps = build_particles(case)
+    k = len(extra)
+    ps.x[ps.n_fluid - k:ps.n_fluid] = extra
+    ps.u[ps.n_fluid - k:ps.n_fluid] = [0.0, -1.0]
+    return case, ps, np.arange(ps.n_fluid - k, ps.n_fluid)
+
+
+def test_fluid_that_slipped_into_the_wall_layer_is_put_back_at_the_clearance():
+    # the right wall's line is x = 0.4 (wall particles dx/2 behind it); 0.3 dx into the wall, mid-height
+    case, ps, idx = _tank_with([[0.4 + 0.3 * DX, 0.1]])
+    st = Stencil.build(ps.x, ps.m / 1000.0, 1.3 * DX)
+    moved = keep_off_walls(st, ps, DX, 0.25 * DX)
+    assert moved >= 1
+    assert ps.x[idx[0], 0] == pytest.approx(0.4 - 0.25 * DX, abs=1e-12)
+    assert ps.u[idx[0], 0] <= 0.0  # no velocity into the wall
+
+
+def test_spray_beyond_the_top_of_a_wall_is_not_pulled_through_it():
+    # two drops side by side just outside the right wall, falling past its top end (1.6 dx behind the
+    # wall line): the guard used to put both at the clearance, onto the same point
+    top = 0.2 - 0.5 * DX  # the highest wall particle
+    drops = [[0.4 + 1.6 * DX, top + 0.2 * DX], [0.4 + 1.65 * DX, top + 0.2 * DX]]
+    case, ps, idx = _tank_with(drops)
+    before = ps.x[idx].copy()
+    st = Stencil.build(ps.x, ps.m / 1000.0, 1.3 * DX)
+    keep_off_walls(st, ps, DX, 0.25 * DX)
+    np.testing.assert_array_equal(ps.x[idx], before)
