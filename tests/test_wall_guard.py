@@ -30,8 +30,8 @@ def test_fluid_that_slipped_into_the_wall_layer_is_put_back_at_the_clearance():
     # the right wall's line is x = 0.4 (wall particles dx/2 behind it); 0.3 dx into the wall, mid-height
     case, ps, idx = _tank_with([[0.4 + 0.3 * DX, 0.1]])
     st = Stencil.build(ps.x, ps.m / 1000.0, 1.3 * DX)
-    moved = keep_off_walls(st, ps, DX, 0.25 * DX)
-    assert moved >= 1
+    moved, behind = keep_off_walls(st, ps, DX, 0.25 * DX)
+    assert moved >= 1 and not behind.any()
     assert ps.x[idx[0], 0] == pytest.approx(0.4 - 0.25 * DX, abs=1e-12)
     assert ps.u[idx[0], 0] <= 0.0  # no velocity into the wall
 
@@ -44,5 +44,6 @@ def test_spray_beyond_the_top_of_a_wall_is_not_pulled_through_it():
     case, ps, idx = _tank_with(drops)
     before = ps.x[idx].copy()
     st = Stencil.build(ps.x, ps.m / 1000.0, 1.3 * DX)
-    keep_off_walls(st, ps, DX, 0.25 * DX)
+    _, behind = keep_off_walls(st, ps, DX, 0.25 * DX)
     np.testing.assert_array_equal(ps.x[idx], before)
+    assert behind[idx].all() and behind.sum() == 2  # reported: the run removes them

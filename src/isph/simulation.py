@@ -14,7 +14,8 @@ message naming the step, the time, the check and the particles (indices and posi
 good state is the final snapshot, the failed one is ``failed_state.vtu``, ``summary.json`` has
 ``status = "failed"``, and :class:`SimulationError` is raised - a run never goes on with a wrong
 field. Fluid that leaves the tank over a wall and falls below the lowest wall is removed and
-counted (``n_removed`` in the summary), never silently dropped.
+counted (``n_removed`` in the summary), never silently dropped; so is fluid that spilled over
+the end of a wall onto it (``walls.keep_off_walls``).
 """
 
 from __future__ import annotations
@@ -295,6 +296,8 @@ def run_case(case: Case, out_dir: Path, progress: bool = True, resume: bool = Fa
                     bad_state = True
                     break
                 gone = domain.removed(ps.x[:ps.n_fluid])
+                if report.behind_walls is not None:  # spilled over the end of a wall onto it
+                    gone |= report.behind_walls
                 if gone.any():
                     state.n_removed += int(np.count_nonzero(gone))
                     ps = ps.without_fluid(gone)

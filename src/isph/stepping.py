@@ -10,7 +10,8 @@
     5. grad p_{n+1} with the selected scheme - the only place the scheme enters
     6. u_{n+1} = u* - dt/rho0 grad p_{n+1} (collision rule on surface pairs);
        r_{n+1} = r_n + (u_n + u_{n+1}) dt / 2                                                   (6)-(8)
-    7. optional particle shifting; the kinematic no-penetration guard of walls.py
+    7. optional particle shifting; the kinematic no-penetration guard of walls.py (fluid that
+       spilled over the end of a wall onto it is reported, and the run removes it)
 """
 
 from __future__ import annotations
@@ -153,6 +154,7 @@ class StepReport:
     ppe_solves: int = 1  # 1 + the re-solves of the tension release
     ppe_iterations: int = 0  # Krylov iterations of all the step's solves
     max_speed_body: float = 0.0  # largest speed of the fluid that is not spray (SPRAY_NEIGHBOURS)
+    behind_walls: np.ndarray | None = None  # (n_fluid,) fluid that came round a wall's end onto it
 
 
 def step(ps: ParticleSet, model: Model, dt: float, timer: StageTimer, tau: float | None = None) -> StepReport:
@@ -252,7 +254,7 @@ def step(ps: ParticleSet, model: Model, dt: float, timer: StageTimer, tau: float
         if model.shifting:
             shift_particles(st, ps.x, ps.u, surface.flags, grad, dt, model.dx, model.shifting_coefficient,
                             model.max_shift, model.shifting_speed, model.shifting_velocity_correction)
-        n_guarded = keep_off_walls(st, ps, model.dx, model.wall_clearance * model.dx)
+        n_guarded, behind = keep_off_walls(st, ps, model.dx, model.wall_clearance * model.dx)
         ps.p[:] = p
         ps.rho[:nf] = rho_star
         ps.grad_p[:nf] = grad_p
@@ -265,4 +267,4 @@ def step(ps: ParticleSet, model: Model, dt: float, timer: StageTimer, tau: float
     body = np.diff(st.neighbours.offsets[:nf + 1]) > SPRAY_NEIGHBOURS  # the count includes the particle itself
     speed_body = float(speeds[body].max()) if body.any() else 0.0
     return StepReport(report, int(np.count_nonzero(surface.flags)), grad.n_fallback, n_guarded, speed, n_solves,
-                      n_iterations, speed_body)
+                      n_iterations, speed_body, behind)

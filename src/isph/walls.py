@@ -175,7 +175,7 @@ def pressure_stencil(stencil: Stencil, ps: ParticleSet, dry: np.ndarray) -> Sten
 
 
 @numba.njit(cache=True, parallel=True)
-def _keep_off_walls(offsets, indices, kind, x, u, normal, n_fluid, line_offset, clearance, deepest, moved):
+def _keep_off_walls(offsets, indices, kind, x, u, normal, n_fluid, line_offset, clearance, deepest, moved, behind):
     for i in numba.prange(n_fluid):
         best = 1e300
         w = -1
@@ -188,11 +188,13 @@ def _keep_off_walls(offsets, indices, kind, x, u, normal, n_fluid, line_offset, 
                 best = d2
                 w = j
         moved[i] = False
+        behind[i] = False
         if w < 0:
             continue
         nx = normal[w, 0]
         ny = normal[w, 1]
         s = (x[i, 0] - x[w, 0]) * nx + (x[i, 1] - x[w, 1]) * ny - line_offset
+        behind[i] = s <= deepest
         if deepest < s < clearance:
             x[i, 0] += (clearance - s) * nx
             x[i, 1] += (clearance - s) * ny
@@ -203,10 +205,11 @@ def _keep_off_walls(offsets, indices, kind, x, u, normal, n_fluid, line_offset, 
             moved[i] = True
 
 
-def keep_off_walls(stencil: Stencil, ps: ParticleSet, dx: float, clearance: float) -> int:
+def keep_off_walls(stencil: Stencil, ps: ParticleSet, dx: float, clearance: float) -> tuple[int, np.ndarray]:
     """Kinematic no-penetration: a fluid particle closer than ``clearance`` (m) to the wall line
     (dx/2 in front of its nearest wall particle, along that particle's normal) is put back at
-    that distance and loses its velocity into the wall. Returns how many were moved.
+    that distance and loses its velocity into the wall. Returns how many were moved, and which
+    fluid particles are behind a wall (see below).
 
     The pressure Neumann condition keeps particles off walls in smooth flow; where the
     flow is singular (the toe of a collapsing column, splashes landing on a wall) a linear
@@ -214,16 +217,19 @@ def keep_off_walls(stencil: Stencil, ps: ParticleSet, dx: float, clearance: floa
 
     Only particles less than one smoothing length h behind their clearance are put back: a step
     moves no particle farther than h (the run's Courant check), so one deeper behind the wall line
-    came round the wall's end - spray that spilled over the top of a tank wall and fell on its far
-    side. Putting those back teleported them through the wall, and two of them, side by side, onto
-    the same point (0.002 dx apart): when they turned interior the PPE gave them 617 kPa and the
-    dam break stopped at t = 1.39 s (issue 12).
+    came round the wall's end - spray that spilled over the top of a tank wall onto it. Those are
+    returned as ``behind`` (the run removes and counts them: they have left the tank). Putting
+    them back teleported them through the wall, and two of them, side by side, onto the same
+    point (0.002 dx apart): when they turned interior the PPE gave them 617 kPa and the dam break
+    stopped at t = 1.39 s; left where they were, they fell inside the wall's particle layers and
+    the PPE did not converge at t = 1.49 s (issue 12).
     """
     moved = np.empty(ps.n_fluid, dtype=np.bool_)
+    behind = np.empty(ps.n_fluid, dtype=np.bool_)
     nl = stencil.neighbours
     _keep_off_walls(nl.offsets, nl.indices, ps.kind, ps.x, ps.u, ps.normal, ps.n_fluid, 0.5 * dx,
-                    float(clearance), float(clearance) - stencil.h, moved)
-    return int(np.count_nonzero(moved))
+                    float(clearance), float(clearance) - stencil.h, moved, behind)
+    return int(np.count_nonzero(moved)), behind
 
 
 
