@@ -26,20 +26,23 @@ import numpy as np
 
 from .operators.stencil import Stencil
 
+#: unsigned indices in the pair loops: Numba then skips its negative-index wrap-around test
+U = numba.uint64
+
 
 @numba.njit(cache=True, parallel=True)
 def _collide(offsets, indices, xij, yij, rij, u, n_fluid, dmin, factor, active, du):
     for i in numba.prange(n_fluid):
         ax = 0.0
         ay = 0.0
-        for k in range(offsets[i], offsets[i + 1]):
+        for k in range(U(offsets[i]), U(offsets[i + 1])):
             j = indices[k]
             r = rij[k]
-            if j >= n_fluid or r <= 0.0 or r >= dmin or not (active[i] or active[j]):
+            if j >= n_fluid or r <= 0.0 or r >= dmin or not (active[i] or active[U(j)]):
                 continue
             nx = xij[k] / r
             ny = yij[k] / r
-            w = (u[i, 0] - u[j, 0]) * nx + (u[i, 1] - u[j, 1]) * ny
+            w = (u[i, 0] - u[U(j), 0]) * nx + (u[i, 1] - u[U(j), 1]) * ny
             if w < 0.0:
                 ax -= factor * w * nx
                 ay -= factor * w * ny

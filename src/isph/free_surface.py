@@ -25,6 +25,9 @@ from .kernels import Kernel
 from .operators.stencil import Stencil
 from .operators.sums import surface_indicators
 
+#: unsigned indices in the pair loops: Numba then skips its negative-index wrap-around test
+U = numba.uint64
+
 
 def reference_number_density(kernel: Kernel, dx: float, h: float) -> float:
     """n0 = sum_j W(|r_j|) over a full square lattice of spacing dx around a lattice node."""
@@ -111,9 +114,9 @@ def _near_flagged(offsets, indices, flags, n_rows, out):
     for i in numba.prange(n_rows):
         hit = flags[i]
         if not hit:
-            for k in range(offsets[i], offsets[i + 1]):
+            for k in range(U(offsets[i]), U(offsets[i + 1])):
                 j = indices[k]
-                if j < n_rows and flags[j]:
+                if j < n_rows and flags[U(j)]:
                     hit = True
                     break
         out[i] = hit

@@ -22,18 +22,21 @@ import numpy as np
 from .operators.base import GradientOperator
 from .operators.stencil import Stencil
 
+#: unsigned indices in the pair loops: Numba then skips its negative-index wrap-around test
+U = numba.uint64
+
 
 @numba.njit(cache=True, parallel=True)
 def _concentration_gradient(offsets, indices, xij, yij, rij, w, dwdr, volume, w_dx, n_rows, out):
     for i in numba.prange(n_rows):
         gx = 0.0
         gy = 0.0
-        for k in range(offsets[i], offsets[i + 1]):
+        for k in range(U(offsets[i]), U(offsets[i + 1])):
             r = rij[k]
             if r == 0.0:
                 continue
             q = w[k] / w_dx
-            f = volume[indices[k]] * (1.0 + 0.2 * q * q * q * q) * dwdr[k] / r
+            f = volume[U(indices[k])] * (1.0 + 0.2 * q * q * q * q) * dwdr[k] / r
             gx += f * xij[k]
             gy += f * yij[k]
         out[i, 0] = gx

@@ -19,6 +19,9 @@ import numpy as np
 from .operators.stencil import Stencil
 from .particles import ParticleSet
 
+#: unsigned indices in the pair loops: Numba then skips its negative-index wrap-around test
+U = numba.uint64
+
 
 def dummy_pressure_offset(ps: ParticleSet, gravity: np.ndarray, rho0: float) -> np.ndarray:
     """(N,) c_d for dummy particles (zero elsewhere)."""
@@ -74,7 +77,7 @@ def _fluid_and_boundary_sums(offsets, indices, w, n_fluid, lo_row, hi_row, fluid
     for i in numba.prange(lo_row, hi_row):
         f = 0.0
         b = 0.0
-        for k in range(offsets[i], offsets[i + 1]):
+        for k in range(U(offsets[i]), U(offsets[i + 1])):
             if indices[k] < n_fluid:
                 f += w[k]
             else:
@@ -149,8 +152,8 @@ def dry_walls(stencil: Stencil, ps: ParticleSet, reference: float, wet_fraction:
 @numba.njit(cache=True, parallel=True)
 def _mask_pairs(offsets, indices, w, dwdr, excluded, n_rows, w_out, dwdr_out):
     for i in numba.prange(n_rows):
-        for k in range(offsets[i], offsets[i + 1]):
-            if excluded[indices[k]]:
+        for k in range(U(offsets[i]), U(offsets[i + 1])):
+            if excluded[U(indices[k])]:
                 w_out[k] = 0.0
                 dwdr_out[k] = 0.0
             else:
@@ -179,11 +182,11 @@ def _keep_off_walls(offsets, indices, kind, x, u, normal, n_fluid, line_offset, 
     for i in numba.prange(n_fluid):
         best = 1e300
         w = -1
-        for k in range(offsets[i], offsets[i + 1]):
+        for k in range(U(offsets[i]), U(offsets[i + 1])):
             j = indices[k]
-            if kind[j] != 1:
+            if kind[U(j)] != 1:
                 continue
-            d2 = (x[i, 0] - x[j, 0]) ** 2 + (x[i, 1] - x[j, 1]) ** 2
+            d2 = (x[i, 0] - x[U(j), 0]) ** 2 + (x[i, 1] - x[U(j), 1]) ** 2
             if d2 < best:
                 best = d2
                 w = j
@@ -239,11 +242,11 @@ def _fluid_average(offsets, indices, w, u, n_fluid, lo_row, hi_row, out):
         sx = 0.0
         sy = 0.0
         sw = 0.0
-        for k in range(offsets[i], offsets[i + 1]):
+        for k in range(U(offsets[i]), U(offsets[i + 1])):
             j = indices[k]
             if j < n_fluid:
-                sx += w[k] * u[j, 0]
-                sy += w[k] * u[j, 1]
+                sx += w[k] * u[U(j), 0]
+                sy += w[k] * u[U(j), 1]
                 sw += w[k]
         if sw > 0.0:
             out[i - lo_row, 0] = sx / sw

@@ -23,6 +23,9 @@ SFDI_MIN_DETERMINANT = 0.05
 #: "skip no neighbour" for :func:`sfdi_row`.
 NO_SKIP = np.zeros(0, dtype=np.bool_)
 
+#: unsigned indices in the pair loops: Numba then skips its negative-index wrap-around test
+U = numba.uint64
+
 
 @dataclass(frozen=True)
 class Stencil:
@@ -162,9 +165,9 @@ def sfdi_row(i, lo, hi, indices, xij, yij, rij, w, dmin, cx, cy, skip):
     ny = 0.0
     nxy = 0.0
     m = 0
-    for k in range(lo, hi):
+    for k in range(U(lo), U(hi)):
         r = rij[k]
-        if r == 0.0 or (use_skip and skip[indices[k]]):
+        if r == 0.0 or (use_skip and skip[U(indices[k])]):
             continue
         m += 1
         ex = xij[k] / r
@@ -179,13 +182,13 @@ def sfdi_row(i, lo, hi, indices, xij, yij, rij, w, dmin, cx, cy, skip):
     sx = 0.0
     sy = 0.0
     self_slot = -1
-    for k in range(lo, hi):
+    for k in range(U(lo), U(hi)):
         r = rij[k]
-        if r == 0.0 or (use_skip and skip[indices[k]]):
+        if r == 0.0 or (use_skip and skip[U(indices[k])]):
             cx[k] = 0.0
             cy[k] = 0.0
             if indices[k] == i and r == 0.0:
-                self_slot = k
+                self_slot = numba.int64(k)
             continue
         s = w[k] / (r * r) * inv
         xj = -xij[k]  # x_ji = x_j - x_i
