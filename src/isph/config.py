@@ -176,6 +176,8 @@ class Shifting:
 @dataclass(frozen=True)
 class Collisions:
     enabled: bool = _f(True, "bool", "", "collision rule for close approaching fluid pairs (Lee et al. 2011)")
+    interior_distance: float = _f(0.5, "float", "dx", "pairs of two interior particles (neither on the surface nor "
+                                  "released from tension) are damped only when closer than this", lo=0.0, hi=1.5)
     distance: float = _f(0.8, "float", "dx", "pairs closer than this lose their approaching normal velocity",
                          lo=0.0, hi=1.5, lo_open=True)
     restitution: float = _f(0.2, "float", "-", "restitution coefficient e of the collision rule", lo=0.0, hi=1.0)

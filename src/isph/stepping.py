@@ -91,6 +91,7 @@ class Model:
     tension_tolerance: float = 1.0  # rho0 |g| dx
     viscous_positions: str = "intermediate"
     collision_distance: float = 0.8
+    collision_interior_distance: float = 0.5
     restitution: float = 0.2
     n0: float = field(init=False)
     rho_ref: float = field(init=False)
@@ -124,6 +125,7 @@ class Model:
             shifting_speed=sol.shifting.speed, shifting_velocity_correction=sol.shifting.velocity_correction,
             collisions=sol.collisions.enabled,
             collision_distance=sol.collisions.distance, tension_passes=fs.tension_passes,
+            collision_interior_distance=sol.collisions.interior_distance,
             tension_release=fs.tension_release, tension_tolerance=fs.tension_tolerance, divergence=ppe.divergence,
             restitution=sol.collisions.restitution, viscous_positions=sol.viscous_positions,
         )
@@ -248,7 +250,7 @@ def step(ps: ParticleSet, model: Model, dt: float, timer: StageTimer, tau: float
             u_new = u_n + (dt / dt_p) * (u_star[:nf] - u_n) - (dt / model.rho0) * grad_p
         if model.collisions:
             collide(st_p, u_new, nf, model.dx, model.collision_distance, model.restitution,
-                    dirichlet[:nf] | released)
+                    dirichlet[:nf] | released, model.collision_interior_distance)
         ps.x[:nf] += 0.5 * (u_n + u_new) * dt
         ps.u[:nf] = u_new
         if model.shifting:
