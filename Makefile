@@ -4,7 +4,7 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 RUN_DIR ?= runs/dam_break
-# the dam break of the paper's section 5.1 at half its resolution (30 x 60 fluid particles): about 80 s
+# the dam break of the paper's section 5.1 at half its resolution (30 x 60 fluid particles): about 15 s
 RUN_SET ?= --set resolution.dx=0.016666666666666666
 
 .PHONY: run test venv clean validate bench accuracy studies wave-studies
