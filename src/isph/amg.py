@@ -116,8 +116,6 @@ class Hierarchy:
     lu: np.ndarray
     piv: np.ndarray
     method: str
-    fresh_iterations: int | None = None  # iterations of the first solve with it
-    age: int = 0  # steps since it was built
 
     @classmethod
     def from_matrix(cls, A: sp.csr_matrix, method: str, max_coarse: int = 300) -> "Hierarchy":
