@@ -25,11 +25,11 @@ import scipy.sparse as sp
 
 from .particles import ParticleSet
 
-FORMAT_VERSION = 2  # 2: the tension release's carried set (ps.released)
+FORMAT_VERSION = 3  # 2: the tension release's carried set (ps.released); 3: stable particle ids (ps.id)
 FILE_NAME = "checkpoint.npz"
 
 _ARRAYS = ("x", "u", "p", "rho", "m", "kind", "normal", "a_wall", "wall_id", "owner", "free_surface", "grad_p",
-           "released")
+           "released", "id")
 
 
 class CheckpointError(RuntimeError):
@@ -96,7 +96,10 @@ def load(path: Path, case_text: str) -> tuple[ParticleSet, RunState, dict | None
     except (OSError, ValueError, KeyError) as exc:
         raise CheckpointError(f"{path}: unreadable checkpoint ({exc})") from None
     if meta.get("format") != FORMAT_VERSION:
-        raise CheckpointError(f"{path}: checkpoint format {meta.get('format')}, this isph reads {FORMAT_VERSION}")
+        older = isinstance(meta.get("format"), int) and meta["format"] < FORMAT_VERSION
+        raise CheckpointError(f"{path}: checkpoint format {meta.get('format')}, this isph reads {FORMAT_VERSION}"
+                              + ("; it was written by an older isph (before stable particle ids): run the case "
+                                 "again from the start" if older else ""))
     if meta["case"] != case_text:
         raise CheckpointError(f"{path}: the checkpoint was written for a different case than {path.parent}/case.toml")
     ps = ParticleSet(**{name: arrays[f"ps_{name}"] for name in _ARRAYS}, n_fluid=int(meta["n_fluid"]),

@@ -1,30 +1,85 @@
-"""Output files: VTK snapshots (.vtu + .pvd series, via meshio), the probe CSV, the run manifest."""
+"""Output files: VTK snapshots (.vtu + .pvd series), the probe CSV and its column notes, the run manifest."""
 
 from __future__ import annotations
 
+import base64
 import csv
 import json
 import math
 import os
+import zlib
 from pathlib import Path
 from typing import Sequence
 from xml.sax.saxutils import quoteattr
 
-import meshio
 import numpy as np
 
 from .particles import ParticleSet
 
 
-def write_vtu(path: Path, ps: ParticleSet) -> None:
-    """One snapshot: points with p, u, rho, kind and the free-surface flag (opens in ParaView)."""
-    points = np.column_stack([ps.x, np.zeros(ps.n)])
-    cells = [("vertex", np.arange(ps.n, dtype=np.int64).reshape(-1, 1))]
-    data = {
-        "p": ps.p, "u": np.column_stack([ps.u, np.zeros(ps.n)]), "rho": ps.rho,
-        "kind": ps.kind.astype(np.int32), "free_surface": ps.free_surface.astype(np.int32),
+#: point arrays of every snapshot: name -> (meaning, unit); docs/outputs.md lists them
+SNAPSHOT_FIELDS = {
+    "id": ("stable particle id, kept through removals and checkpoints", "-"),
+    "kind": ("0 fluid, 1 wall, 2 dummy", "-"),
+    "p": ("pressure", "Pa"),
+    "u": ("velocity (x, y, 0)", "m/s"),
+    "rho": ("density", "kg/m^3"),
+    "free_surface": ("1 on the free surface (last step's detector)", "-"),
+    "normal": ("unit wall normal into the fluid (x, y, 0) of a wall or dummy particle; 0 for fluid", "-"),
+    "wall_id": ("index in the case's [[walls]] of the wall a wall or dummy particle belongs to; -1 for fluid",
+                "-"),
+}
+_VTK_TYPES = {np.dtype("<f8"): "Float64", np.dtype("<i8"): "Int64", np.dtype("<i4"): "Int32",
+              np.dtype("u1"): "UInt8"}
+_BLOCK = 1 << 15  # bytes per zlib block, as VTK writes them
+
+
+def _data_array(name: str, data: np.ndarray, **attrs) -> str:
+    """One binary, zlib-compressed DataArray element (VTK XML, UInt64 headers)."""
+    data = np.ascontiguousarray(data)
+    data = data.astype(data.dtype.newbyteorder("<"), copy=False)
+    raw = data.tobytes()
+    blocks = [zlib.compress(raw[i:i + _BLOCK]) for i in range(0, len(raw), _BLOCK)]
+    last = len(raw) - (len(blocks) - 1) * _BLOCK if blocks else 0
+    header = np.array([len(blocks), _BLOCK, last, *map(len, blocks)], dtype="<u8")
+    if data.ndim == 2:
+        attrs["NumberOfComponents"] = data.shape[1]
+    extra = "".join(f' {k}="{v}"' for k, v in attrs.items())
+    return (f'<DataArray type="{_VTK_TYPES[data.dtype]}" Name={quoteattr(name)}{extra} format="binary">'
+            + base64.b64encode(header.tobytes()).decode() + base64.b64encode(b"".join(blocks)).decode()
+            + "</DataArray>")
+
+
+def vtu_bytes(ps: ParticleSet, t: float | None = None) -> bytes:
+    """The .vtu file of a snapshot (see :func:`write_vtu`)."""
+    n = ps.n
+    z = np.zeros((n, 1))
+    fields = {
+        "id": ps.id.astype(np.int64), "kind": ps.kind.astype(np.int32), "p": ps.p,
+        "u": np.hstack([ps.u, z]), "rho": ps.rho, "free_surface": ps.free_surface.astype(np.int32),
+        "normal": np.hstack([ps.normal, z]), "wall_id": ps.wall_id.astype(np.int32),
     }
-    meshio.write(str(path), meshio.Mesh(points, cells, point_data=data), file_format="vtu", binary=True)
+    assert list(fields) == list(SNAPSHOT_FIELDS)
+    parts = ['<?xml version="1.0"?>',
+             '<VTKFile type="UnstructuredGrid" version="1.0" byte_order="LittleEndian" header_type="UInt64" '
+             'compressor="vtkZLibDataCompressor">', "<UnstructuredGrid>"]
+    if t is not None:  # ParaView and VTK's XML readers take the time of a lone .vtu from this array
+        parts += ["<FieldData>", _data_array("TimeValue", np.array([float(t)]), NumberOfTuples=1), "</FieldData>"]
+    parts += [f'<Piece NumberOfPoints="{n}" NumberOfCells="{n}">',
+              '<PointData Scalars="p" Vectors="u" Normals="normal">',
+              *(_data_array(k, v) for k, v in fields.items()), "</PointData>",
+              "<Points>", _data_array("Points", np.hstack([ps.x, z])), "</Points>",
+              "<Cells>", _data_array("connectivity", np.arange(n, dtype=np.int64)),
+              _data_array("offsets", np.arange(1, n + 1, dtype=np.int64)),
+              _data_array("types", np.ones(n, dtype=np.uint8)), "</Cells>",  # VTK_VERTEX
+              "</Piece>", "</UnstructuredGrid>", "</VTKFile>", ""]
+    return "\n".join(parts).encode()
+
+
+def write_vtu(path: Path, ps: ParticleSet, t: float | None = None) -> None:
+    """One snapshot: a vertex per particle with the arrays of :data:`SNAPSHOT_FIELDS` and, given
+    ``t``, the simulated time as FieldData ``TimeValue`` (opens in ParaView; meshio and VTK read it)."""
+    Path(path).write_bytes(vtu_bytes(ps, t))
 
 
 class SnapshotSeries:
@@ -49,7 +104,7 @@ class SnapshotSeries:
 
     def write(self, t: float, ps: ParticleSet) -> Path:
         name = f"frame_{len(self.entries):05d}.vtu"
-        write_vtu(self.folder / name, ps)
+        write_vtu(self.folder / name, ps, t)
         self.entries.append((t, f"snapshots/{name}"))
         self._write_pvd()
         return self.folder / name
@@ -67,9 +122,13 @@ class ProbeWriter:
 
     ``keep_rows`` continues a file (a resumed run): its header and first ``keep_rows`` rows are
     kept, anything after them (written after the checkpoint, or torn by a kill) is dropped.
+
+    Beside it, ``probes.json`` describes each column (:func:`probe_columns`): written when the
+    file is started (or continued without one) from ``case``, else from the run's ``case.toml``
+    next to it; the CSV itself stays plain.
     """
 
-    def __init__(self, path: Path, names: Sequence[str], keep_rows: int | None = None):
+    def __init__(self, path: Path, names: Sequence[str], keep_rows: int | None = None, case=None):
         self.path = Path(path)
         header = ",".join(["t", *names])
         if keep_rows is None:
@@ -87,6 +146,10 @@ class ProbeWriter:
             self._fh = self.path.open("a", newline="")
             self._csv = csv.writer(self._fh, lineterminator="\n")
             self.rows = keep_rows
+        notes = self.path.with_name(COLUMNS_NAME)
+        if keep_rows is None or not notes.exists():
+            _write_columns(notes, names, case)
+
 
     def write(self, t: float, values: Sequence[float]) -> None:
         self._csv.writerow([f"{t:.9g}", *("nan" if math.isnan(v) else f"{v:.9g}" for v in values)])
@@ -99,6 +162,58 @@ class ProbeWriter:
 
     def close(self) -> None:
         self._fh.close()
+
+
+#: probe kind -> (unit, the keys that place it, definition) of its column in probes.csv (as
+#: docs/cases.md defines the probes)
+PROBE_COLUMNS = {
+    "pressure": ("Pa", ("position", "wall", "height", "size"),
+                 "wall pressure over the sensor, carried to the wall line; the dynamic pressure (total minus "
+                 "rho0 |g| (still_water_level - y)) when still_water_level is set"),
+    "wave_gauge": ("m", ("x", "window", "datum"), "free-surface elevation at abscissa x, above datum"),
+    "surge_front": ("m", ("x", "direction"), "distance of the foremost fluid from the origin x (default: the "
+                                              "fluid's initial edge) along direction"),
+    "column_height": ("m", ("x", "window", "datum"), "height of the water column at abscissa x, above datum"),
+    "runup": ("m", ("wall", "x", "window", "datum"), "highest water on the last segment of wall `wall`, above "
+                                                      "datum"),
+}
+COLUMNS_NAME = "probes.json"
+
+
+def probe_columns(case) -> dict:
+    """The description of probes.csv: for each column its name, kind, unit, definition, the keys
+    that place the probe (position, abscissa, wall) and all its settings."""
+    from .config import case_to_dict
+
+    columns = [{"name": "t", "kind": "time", "unit": "s", "definition": "simulated time of the sample"}]
+    for probe in case.probes:
+        unit, where, definition = PROBE_COLUMNS[probe.kind]
+        settings = {k: v for k, v in case_to_dict(probe).items() if k not in ("name", "kind")}
+        columns.append({"name": probe.name, "kind": probe.kind, "unit": unit, "definition": definition,
+                        **{k: settings[k] for k in where if k in settings}, "settings": settings})
+    return {"file": "probes.csv", "case": case.name, "dx": case.resolution.dx, "columns": columns}
+
+
+def _write_columns(path: Path, names: Sequence[str], case) -> None:
+    if case is None and path.with_name("case.toml").is_file():
+        from .config import CaseError, load_case_file
+
+        try:
+            case = load_case_file(path.with_name("case.toml"))
+        except CaseError:
+            case = None
+    if case is None or [p.name for p in case.probes] != list(names):
+        return  # nothing known about the columns: no notes rather than wrong ones
+    write_json(path, probe_columns(case))
+
+
+def read_probe_columns(run_dir: Path) -> dict[str, dict]:
+    """Column name -> its description from ``run_dir/probes.json`` (empty if there is none)."""
+    path = Path(run_dir) / COLUMNS_NAME
+    try:
+        return {c["name"]: c for c in json.loads(path.read_text())["columns"]}
+    except (OSError, ValueError, KeyError, TypeError):
+        return {}
 
 
 def write_json(path: Path, data: dict) -> None:

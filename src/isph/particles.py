@@ -8,6 +8,8 @@ index ``wall_id`` of the polyline they belong to. Each dummy particle records
 ``owner``, the wall particle whose pressure it extrapolates (METHOD.md 5.5). ``grad_p``
 holds the last pressure gradient of each fluid particle, ``free_surface`` its last flag and
 ``released`` whether the tension release held it at p = 0 in the last step (isph.tension).
+``id`` is a particle's stable number, given once when the set is built (0 .. n-1 in storage
+order) and kept through removals and checkpoints: it identifies a particle across snapshots.
 """
 
 from __future__ import annotations
@@ -45,6 +47,7 @@ class ParticleSet:
     free_surface: np.ndarray = field(default=None)  # type: ignore[assignment]
     grad_p: np.ndarray = field(default=None)  # type: ignore[assignment]
     released: np.ndarray = field(default=None)  # type: ignore[assignment]
+    id: np.ndarray = field(default=None)  # type: ignore[assignment]
 
     def __post_init__(self):
         if self.free_surface is None:
@@ -53,6 +56,8 @@ class ParticleSet:
             self.grad_p = np.zeros((self.n, 2))
         if self.released is None:
             self.released = np.zeros(self.n, dtype=np.bool_)
+        if self.id is None:
+            self.id = np.arange(self.n, dtype=np.int64)
 
     @property
     def n(self) -> int:
@@ -122,7 +127,7 @@ class ParticleSet:
 
     def without_fluid(self, drop: np.ndarray) -> "ParticleSet":
         """A copy without the fluid particles where ``drop`` (n_fluid,) is true; the boundary
-        particles keep their order (their indices shift down, owners follow)."""
+        particles keep their order (their indices shift down, owners follow); every particle keeps its id."""
         k = int(np.count_nonzero(drop))
         keep = np.concatenate([~np.asarray(drop, dtype=bool), np.ones(self.n - self.n_fluid, dtype=bool)])
         owner = self.owner[keep].copy()
@@ -131,5 +136,5 @@ class ParticleSet:
             x=self.x[keep], u=self.u[keep], p=self.p[keep], rho=self.rho[keep], m=self.m[keep],
             kind=self.kind[keep], normal=self.normal[keep], a_wall=self.a_wall[keep], wall_id=self.wall_id[keep],
             owner=owner, n_fluid=self.n_fluid - k, n_wall=self.n_wall, free_surface=self.free_surface[keep],
-            grad_p=self.grad_p[keep], released=self.released[keep],
+            grad_p=self.grad_p[keep], released=self.released[keep], id=self.id[keep],
         )
