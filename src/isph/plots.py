@@ -22,6 +22,8 @@ _STYLE = {
 }
 #: Errors below this are round-off: the scheme is exact for the field there.
 _ROUND_OFF = 1e-11
+#: colour map of the pressure snapshots: perceptually uniform, readable in grey and by colour-blind readers
+SNAPSHOT_CMAP = "viridis"
 
 
 def plot_accuracy(records: Sequence[AccuracyRecord], path: Path, title: str = "") -> Path:
@@ -75,12 +77,13 @@ def plot_run(run_dir: Path, max_snapshots: int = 6) -> list[Path]:
     out.mkdir(exist_ok=True)
     written = []
     header, data = read_probes(run_dir)
+    units = probe_units(run_dir)
     if len(header) > 1:
         fig, axes = plt.subplots(len(header) - 1, 1, figsize=(8, 2.4 * (len(header) - 1)), sharex=True, squeeze=False)
         for k, name in enumerate(header[1:], start=1):
             ax = axes[k - 1, 0]
             ax.plot(data[:, 0], data[:, k], lw=1.2)
-            ax.set_ylabel(name)
+            ax.set_ylabel(_with_unit(name, units.get(name, "")))
             ax.grid(alpha=0.3)
         axes[-1, 0].set_xlabel("t (s)")
         fig.tight_layout()
@@ -108,7 +111,7 @@ def plot_run(run_dir: Path, max_snapshots: int = 6) -> list[Path]:
             fig, ax = plt.subplots(figsize=(12, 3.2) if stretch else (9, 4.5))
             xy = mesh.points
             ax.scatter(xy[~fluid, 0], xy[~fluid, 1], s=1, c="0.6")
-            sc = ax.scatter(xy[fluid, 0], xy[fluid, 1], s=2, c=mesh.point_data["p"][fluid], cmap="jet",
+            sc = ax.scatter(xy[fluid, 0], xy[fluid, 1], s=2, c=mesh.point_data["p"][fluid], cmap=SNAPSHOT_CMAP,
                             vmin=0.0, vmax=max(p_max, 1.0))
             fig.colorbar(sc, ax=ax, label="p (Pa)", extend="max", fraction=0.03 if stretch else 0.15)
             if not stretch:
@@ -122,6 +125,26 @@ def plot_run(run_dir: Path, max_snapshots: int = 6) -> list[Path]:
             plt.close(fig)
             written.append(path)
     return written
+
+
+def probe_units(run_dir: Path) -> dict[str, str]:
+    """Probe name -> unit of a run's probes.csv columns: from probes.json, else from the run's
+    case.toml (a run written before probes.json existed); empty if neither is there."""
+    from .io import probe_columns, read_probe_columns
+
+    columns = read_probe_columns(run_dir)
+    if not columns and (Path(run_dir) / "case.toml").is_file():
+        from .config import CaseError, load_case_file
+
+        try:
+            columns = {c["name"]: c for c in probe_columns(load_case_file(Path(run_dir) / "case.toml"))["columns"]}
+        except CaseError:
+            columns = {}
+    return {name: c.get("unit", "") for name, c in columns.items()}
+
+
+def _with_unit(label: str, unit: str) -> str:
+    return f"{label} ({unit})" if unit and unit != "-" else label
 
 
 def plot_martin_moyce(runs, path: Path) -> Path:
@@ -177,13 +200,14 @@ def _save(fig, path: Path) -> Path:
     return path
 
 
-def plot_probe_overlay(series, name: str, path: Path) -> Path:
-    """One probe of several runs over time. ``series``: (label, scheme, t, value) per run."""
+def plot_probe_overlay(series, name: str, path: Path, unit: str = "") -> Path:
+    """One probe of several runs over time. ``series``: (label, scheme, t, value) per run; ``unit``
+    (e.g. from :func:`probe_units`) labels the axis."""
     fig, ax = plt.subplots(figsize=(9, 4))
     for label, scheme, t, v in series:
         ax.plot(t, v, lw=1.0, label=label)
     ax.set_xlabel("t (s)")
-    ax.set_ylabel(name)
+    ax.set_ylabel(_with_unit(name, unit))
     ax.grid(alpha=0.3)
     ax.legend(fontsize=7)
     return _save(fig, path)
@@ -254,7 +278,7 @@ def plot_snapshot_panels(run_dir: Path, times, time_unit: float, pressure_unit: 
         xy = mesh.points
         ax.scatter(xy[~fluid, 0], xy[~fluid, 1], s=0.5, c="0.6")
         sc = ax.scatter(xy[fluid, 0], xy[fluid, 1], s=1.5, c=mesh.point_data["p"][fluid] / pressure_unit,
-                        cmap="jet", vmin=0.0, vmax=1.0)
+                        cmap=SNAPSHOT_CMAP, vmin=0.0, vmax=1.0)
         got = t / time_unit
         note = "" if abs(got - want) < 0.2 else " (not reached)"
         ax.set_title(f"{time_label} = {want:g} (snapshot at {got:.2f}){note}", fontsize=9)
