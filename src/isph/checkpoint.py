@@ -17,6 +17,8 @@ from __future__ import annotations
 import json
 import math
 import os
+import zipfile
+import zlib
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -93,8 +95,12 @@ def load(path: Path, case_text: str) -> tuple[ParticleSet, RunState, dict | None
             arrays = {k: z[k] for k in z.files if k != "meta"}
     except FileNotFoundError:
         raise CheckpointError(f"{path}: no checkpoint") from None
-    except (OSError, ValueError, KeyError) as exc:
-        raise CheckpointError(f"{path}: unreadable checkpoint ({exc})") from None
+    except (OSError, ValueError, KeyError, EOFError, zipfile.BadZipFile, zlib.error) as exc:
+        # truncated (a full disk), empty, or damaged (a CRC error): the run cannot go on from it
+        raise CheckpointError(f"{path}: the checkpoint is damaged and cannot be read ({type(exc).__name__}: {exc}); "
+                              f"start the run again with `isph run CASE --out {path.parent} --overwrite`") from None
+    if not isinstance(meta, dict):
+        raise CheckpointError(f"{path}: the checkpoint is damaged (no metadata)")
     if meta.get("format") != FORMAT_VERSION:
         older = isinstance(meta.get("format"), int) and meta["format"] < FORMAT_VERSION
         raise CheckpointError(f"{path}: checkpoint format {meta.get('format')}, this isph reads {FORMAT_VERSION}"
@@ -102,6 +108,14 @@ def load(path: Path, case_text: str) -> tuple[ParticleSet, RunState, dict | None
                                  "again from the start" if older else ""))
     if meta["case"] != case_text:
         raise CheckpointError(f"{path}: the checkpoint was written for a different case than {path.parent}/case.toml")
+    try:
+        return _unpack(meta, arrays)
+    except (KeyError, TypeError, ValueError) as exc:
+        raise CheckpointError(f"{path}: the checkpoint is damaged (missing or wrong {exc}); start the run again "
+                              f"with `isph run CASE --out {path.parent} --overwrite`") from None
+
+
+def _unpack(meta: dict, arrays: dict) -> tuple[ParticleSet, RunState, dict | None]:
     ps = ParticleSet(**{name: arrays[f"ps_{name}"] for name in _ARRAYS}, n_fluid=int(meta["n_fluid"]),
                      n_wall=int(meta["n_wall"]))
     state = RunState(t=meta["t"], n=meta["n"], speed=meta["speed"], speed_body=meta["speed_body"], probe_next=meta["probe_next"],

@@ -14,6 +14,7 @@ from pathlib import Path
 from typing import Sequence
 
 from . import __version__
+from .errors import RunInterrupted, RunOutputError
 
 EXIT_USAGE = 2
 
@@ -69,6 +70,15 @@ def _square_count(text: str) -> int:
     if math.isqrt(value) ** 2 != value:
         raise argparse.ArgumentTypeError(f"{value} is not a perfect square (uniform nodes need N = m^2)")
     return value
+
+
+def _scheduler_address(text: str) -> str:
+    """A Dask scheduler address: PROTOCOL://HOST:PORT (tcp, tls, ws, wss, inproc, ucx)."""
+    import re
+
+    if not re.fullmatch(r"(tcp|tls|ws|wss|ucx)://[^\s/:]+(:\d{1,5})?/?|inproc://\S+", text):
+        raise argparse.ArgumentTypeError(f"{text!r} is not a scheduler address; expected e.g. tcp://10.0.0.5:8786")
+    return text
 
 
 def _output_dir(text: str) -> Path:
@@ -270,12 +280,16 @@ def _add_run(sub) -> None:
     p.add_argument("--scheme", choices=list(SCHEMES), default=None, help="pressure-gradient scheme (overrides the case)")
     p.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
                    help="override a key of the case, e.g. --set time.t_end=0.5 (repeatable)")
+    p.add_argument("--overwrite", action="store_true",
+                   help="replace the finished, failed or interrupted run in --out DIR (deletes only the files that "
+                        "run wrote, as listed in DIR/isph-run.json)")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=_cmd_run)
 
 
 def _resume_case(run_dir: Path):
-    """The case of an existing run directory, or None if that run has already completed."""
+    """The case of an existing run directory, or None if that run has already completed; a
+    UserError for a failed run (resuming would repeat the failure)."""
     import json
 
     from .config import load_case_file
@@ -283,22 +297,43 @@ def _resume_case(run_dir: Path):
     if not (run_dir / "case.toml").is_file():
         raise UserError(f"{run_dir} holds no run to resume (no case.toml)")
     summary = run_dir / "summary.json"
-    if summary.is_file() and not (run_dir / "checkpoint.npz").exists():
-        status = json.loads(summary.read_text()).get("status")
+    if not (run_dir / "checkpoint.npz").exists():
+        try:
+            info = json.loads(summary.read_text()) if summary.is_file() else {}
+        except (OSError, ValueError):
+            info = {}
+        status = info.get("status") if isinstance(info, dict) else None
         if status == "completed":
             return None
+        if status == "failed":
+            raise UserError(f"the run in {run_dir} failed ({info.get('message') or 'see summary.json'}); resuming "
+                            f"would only repeat it: change the case and start again with --overwrite")
+        print(f"isph run: {run_dir} holds no checkpoint yet (the run stopped before its first one): starting it "
+              "again from t = 0", file=sys.stderr)
     return load_case_file(run_dir / "case.toml")
+
+
+def _show_warnings() -> None:
+    """Run warnings (isph.simulation.RunWarning) as one line on stderr, without the source line."""
+    import warnings
+
+    def show(message, category, filename, lineno, file=None, line=None):
+        print(f"isph: warning: {message}", file=sys.stderr)
+
+    warnings.showwarning = show
 
 
 def _cmd_run(args) -> int:
     from .cases import load_case
     from .checkpoint import CheckpointError
     from .config import CaseError
+    from .rundir import RunDirectoryError
     from .simulation import SimulationError, run_case
 
     if args.resume is not None:
-        if args.case or args.out or args.overrides or args.scheme:
-            raise UserError("--resume DIR takes the case from DIR/case.toml: give no case, --out, --set or --scheme")
+        if args.case or args.out or args.overrides or args.scheme or args.overwrite:
+            raise UserError("--resume DIR takes the case from DIR/case.toml: give no case, --out, --set, --scheme "
+                            "or --overwrite")
         out = args.resume
     else:
         if args.case is None or args.out is None:
@@ -313,19 +348,24 @@ def _cmd_run(args) -> int:
                 return 0
         else:
             case = load_case(args.case, overrides)
-        summary = run_case(case, out, progress=not args.quiet, resume=args.resume is not None)
+        _show_warnings()
+        summary = run_case(case, out, progress=not args.quiet, resume=args.resume is not None,
+                           overwrite=args.overwrite)
     except CaseError as exc:
         for problem in exc.problems:
             print(f"isph run: {problem}", file=sys.stderr)
         return EXIT_USAGE
-    except CheckpointError as exc:
+    except (CheckpointError, RunDirectoryError) as exc:
         raise UserError(str(exc)) from None
     except SimulationError as exc:
         print(f"isph run: the run stopped: {exc}", file=sys.stderr)
         return 1
+    removed = summary.get("n_removed", 0)
     print(f"isph run: {summary['steps']} steps to t = {summary['t_end']:.4g} s in {summary['wall_seconds']:.1f} s "
           f"({summary['particle_steps_per_second']:.3g} particle-steps/s, PPE {summary['ppe_iterations_mean']:.1f} "
-          f"iterations on average); results in {out}")
+          f"iterations on average"
+          + (f"; {removed} fluid particles removed after leaving the tank" if removed else "")
+          + f"); results in {out}")
     return 0
 
 
@@ -348,8 +388,12 @@ def _cmd_plot(args) -> int:
     for run_dir in args.run_dirs:
         if not (run_dir / "probes.csv").exists() or not (run_dir / "snapshots.pvd").exists():
             raise UserError(f"{run_dir} is not a run directory (no probes.csv and snapshots.pvd)")
+    from .rundir import record_plots
+
     for run_dir in args.run_dirs:
-        for path in plot_run(run_dir):
+        paths = plot_run(run_dir)
+        record_plots(run_dir, paths)
+        for path in paths:
             print(f"wrote {path}")
     if args.compare is not None:
         runs = []
@@ -378,6 +422,8 @@ def _add_validate(sub) -> None:
                    help="override a key of the case (repeatable)")
     p.add_argument("--check-only", action="store_true",
                    help="do not run: compare the run already in DIR (written by `isph run` or `isph validate`)")
+    p.add_argument("--overwrite", action="store_true",
+                   help="replace a run already in DIR (deletes only the files that run wrote)")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=_cmd_validate)
 
@@ -386,20 +432,30 @@ def _cmd_validate(args) -> int:
     from .cases import load_case
     from .config import CaseError, load_case_file
     from .plots import plot_run
+    from .rundir import RunDirectoryError, record_output, record_plots
     from .simulation import SimulationError, run_case
-    from .validation import format_checks, validate_run
+    from .validation import VALIDATED, format_checks, validate_run
 
     overrides = list(args.overrides) + ([f"solver.scheme={args.scheme}"] if args.scheme else [])
     status = 0
     try:
         if args.check_only:
+            if args.overrides or args.scheme or args.overwrite:
+                raise UserError("--check-only compares the run in DIR as it is: give no --set, --scheme or --overwrite")
             if not (args.out / "case.toml").exists():
                 raise UserError(f"{args.out} holds no run (no case.toml); run without --check-only first")
             case = load_case_file(args.out / "case.toml")
+            if case.name != args.case:
+                raise UserError(f"{args.out} holds a run of {case.name!r}, not {args.case!r}: validate it as "
+                                f"`isph validate {case.name} --check-only --out {args.out}`"
+                                if case.name in VALIDATED else
+                                f"{args.out} holds a run of {case.name!r}, which has no reference; `isph validate` "
+                                f"checks {', '.join(VALIDATED)}")
         else:
             case = load_case(args.case, overrides)
             try:
-                run_case(case, args.out, progress=not args.quiet)
+                _show_warnings()
+                run_case(case, args.out, progress=not args.quiet, overwrite=args.overwrite)
             except SimulationError as exc:
                 print(f"isph validate: the run stopped: {exc}; comparing what it reached", file=sys.stderr)
                 status = 1
@@ -407,8 +463,11 @@ def _cmd_validate(args) -> int:
         for problem in exc.problems:
             print(f"isph validate: {problem}", file=sys.stderr)
         return EXIT_USAGE
+    except RunDirectoryError as exc:
+        raise UserError(str(exc)) from None
+    record_output(args.out, "validation.json")
     checks = validate_run(args.case, case, args.out)
-    plot_run(args.out)
+    record_plots(args.out, plot_run(args.out))
     passed = all(c.passed for c in checks)
     print(f"isph validate {args.case} ({case.solver.scheme}): {'passed' if passed else 'FAILED'}")
     print(format_checks(checks))
@@ -435,7 +494,13 @@ def _cmd_check(args) -> int:
         ps = build_particles(case)
         moving = WallMotion(case, ps)
     except CaseError as exc:
-        for problem in exc.problems:
+        problems = list(exc.problems)
+        if exc.case is not None:  # only unknown keys: check the rest of the case too, to report all at once
+            try:
+                WallMotion(exc.case, build_particles(exc.case))
+            except CaseError as more:
+                problems += [p for p in more.problems if p not in problems]
+        for problem in problems:
             print(f"isph check: {problem}", file=sys.stderr)
         return EXIT_USAGE
     print(f"{case.name}: ok - {ps.n_fluid} fluid, {ps.n_wall} wall and {ps.n_dummy} dummy particles, "
@@ -463,7 +528,7 @@ def _add_study(sub) -> None:
     )
     p.add_argument("study", metavar="STUDY_OR_FILE", help="a built-in study name or a study TOML file")
     p.add_argument("--out", type=_output_dir, required=True, help="study directory (created if missing)")
-    p.add_argument("--scheduler", default=None, metavar="ADDRESS",
+    p.add_argument("--scheduler", type=_scheduler_address, default=None, metavar="ADDRESS",
                    help="address of a running Dask scheduler (e.g. tcp://10.0.0.5:8786); isph must be installed "
                         "on its workers and DIR must be visible to them")
     p.add_argument("--workers", type=_int_at_least(1), default=None,
@@ -487,6 +552,7 @@ def _cmd_studies(args) -> int:
 
 
 def _cmd_study(args) -> int:
+    from .rundir import RunDirectoryError
     from .study import StudyError, is_finished, load_study, resolve_cases, run_study
     from .study_reports import write_report
 
@@ -512,6 +578,8 @@ def _cmd_study(args) -> int:
             result = run_study(study, args.out, scheduler=args.scheduler, workers=args.workers,
                                threads_per_run=args.threads_per_run, extra_overrides=args.overrides,
                                progress=not args.quiet)
+        except RunDirectoryError as exc:
+            raise UserError(str(exc)) from None
         except OSError as exc:  # e.g. no scheduler at that address
             raise UserError(f"could not run the study: {exc}") from None
         report, failed = result.report, result.failed
@@ -543,21 +611,24 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    from .simulation import RunInterrupted
-
-    parser = build_parser()
-    args = parser.parse_args(argv)
+    command = "isph"
     try:
+        parser = build_parser()
+        args = parser.parse_args(argv)
+        command = f"isph {args.command}"
         return args.func(args)
     except UserError as exc:
-        print(f"isph {args.command}: error: {exc}", file=sys.stderr)
+        print(f"{command}: error: {exc}", file=sys.stderr)
         return EXIT_USAGE
-    except KeyboardInterrupt:
-        print(f"isph {args.command}: interrupted", file=sys.stderr)
+    except KeyboardInterrupt:  # Ctrl-C outside a run's own handler (e.g. while the modules load)
+        print(f"{command}: interrupted", file=sys.stderr)
         return 130
     except RunInterrupted as exc:
-        print(f"isph {args.command}: {exc}", file=sys.stderr)
+        print(f"{command}: {exc}", file=sys.stderr)
         return 130
+    except RunOutputError as exc:
+        print(f"{command}: {exc}", file=sys.stderr)
+        return 1
     except BrokenPipeError:  # output piped into `head` and the like: stop quietly, as SIGPIPE would
         sys.stderr.close()
         return 141

@@ -24,8 +24,10 @@ from .operators import SCHEMES
 class CaseError(ValueError):
     """One or more problems in a case; ``problems`` holds one line each."""
 
-    def __init__(self, problems: Sequence[str]):
+    def __init__(self, problems: Sequence[str], case: "Case | None" = None):
         self.problems = list(problems)
+        #: the case as far as it could be built (unknown keys left out), for checks of its geometry
+        self.case = case
         super().__init__("\n".join(self.problems))
 
 
@@ -298,19 +300,36 @@ def _is_number(v) -> bool:
     return isinstance(v, (int, float)) and not isinstance(v, bool)
 
 
+def _finite(v) -> bool:
+    """A number that is finite as a float (an integer of 400 digits is not)."""
+    try:
+        return _is_number(v) and math.isfinite(v)
+    except OverflowError:
+        return False
+
+
+def _shown(value) -> str:
+    """``value`` as a message shows it: repr, shortened."""
+    text = repr(value)
+    return text if len(text) <= 60 else f"{text[:40]}... ({len(text)} characters)"
+
+
 def _convert(value, kind: str, key: str, errors: list[str]):
     """Check and convert one value; append a message to ``errors`` on failure."""
     base = kind.rstrip("?")
     if kind.endswith("?") and value is None:
         return None
     if base == "float":
-        if not _is_number(value) or not math.isfinite(value):
-            errors.append(f"{key}: expected a finite number, got {value!r}")
+        if not _finite(value):
+            errors.append(f"{key}: expected a finite number, got {_shown(value)}")
             return None
         return float(value)
     if base == "int":
         if not isinstance(value, int) or isinstance(value, bool):
-            errors.append(f"{key}: expected an integer, got {value!r}")
+            errors.append(f"{key}: expected an integer, got {_shown(value)}")
+            return None
+        if abs(value) > 2 ** 62:
+            errors.append(f"{key}: {_shown(value)} is too large an integer")
             return None
         return value
     if base == "bool":
@@ -324,14 +343,13 @@ def _convert(value, kind: str, key: str, errors: list[str]):
             return None
         return value
     if base == "vec2":
-        if not (isinstance(value, (list, tuple)) and len(value) == 2 and all(_is_number(v) and math.isfinite(v)
-                                                                             for v in value)):
-            errors.append(f"{key}: expected two numbers [x, y], got {value!r}")
+        if not (isinstance(value, (list, tuple)) and len(value) == 2 and all(_finite(v) for v in value)):
+            errors.append(f"{key}: expected two numbers [x, y], got {_shown(value)}")
             return None
         return (float(value[0]), float(value[1]))
     if base == "floats":
-        if not (isinstance(value, (list, tuple)) and all(_is_number(v) and math.isfinite(v) for v in value)):
-            errors.append(f"{key}: expected a list of finite numbers, got {value!r}")
+        if not (isinstance(value, (list, tuple)) and all(_finite(v) for v in value)):
+            errors.append(f"{key}: expected a list of finite numbers, got {_shown(value)}")
             return None
         return tuple(float(v) for v in value)
     if base == "mat2":
@@ -416,6 +434,9 @@ def _validate(case: Case, errors: list[str]) -> None:
     res = case.resolution
     if case.time and case.time.dt is not None and case.time.t_end is not None and case.time.dt > case.time.t_end:
         errors.append(f"time.dt: {case.time.dt} s is longer than time.t_end = {case.time.t_end} s")
+    if case.time and case.time.dt is not None and case.time.dt_min is not None and case.time.dt_min > case.time.dt:
+        errors.append(f"time.dt_min: {case.time.dt_min} s exceeds time.dt = {case.time.dt} s (the run would stop "
+                      "at its first step)")
     fs = case.solver.free_surface
     if fs and fs.beta1 is not None and fs.beta2 is not None and fs.beta1 > fs.beta2:
         errors.append(f"solver.free_surface.beta1: {fs.beta1} must not exceed beta2 = {fs.beta2}")
@@ -454,6 +475,11 @@ def _validate(case: Case, errors: list[str]) -> None:
                 errors.append(f"{key}: the region is thinner than one particle spacing dx = {res.dx} m")
         elif fl.points is None or len(fl.points) < 3:
             errors.append(f"{key}.points: a polygon needs at least three points")
+        else:
+            crossing = _self_intersection(fl.points)
+            if crossing is not None:
+                errors.append(f"{key}.points: the polygon crosses itself (edges {crossing[0]} and {crossing[1]}); "
+                              "give its vertices in order around the region")
     for i, pr in enumerate(case.probes):
         if pr is None:
             continue
@@ -468,6 +494,30 @@ def _validate(case: Case, errors: list[str]) -> None:
             errors.append(f"{key}.wall: a runup probe needs the name of one of the walls")
         if pr.kind in ("wave_gauge", "column_height") and pr.x is None:
             errors.append(f"{key}.x: a {pr.kind} probe needs the abscissa x of the gauge")
+
+
+def _self_intersection(points) -> tuple[int, int] | None:
+    """The first pair of non-adjacent edges of a closed polygon that cross or touch, else None."""
+    n = len(points)
+
+    def orient(a, b, c):
+        v = (b[0] - a[0]) * (c[1] - a[1]) - (b[1] - a[1]) * (c[0] - a[0])
+        return 0 if abs(v) < 1e-15 else (1 if v > 0 else -1)
+
+    def on_segment(a, b, c):  # c on segment ab, given collinear
+        return min(a[0], b[0]) <= c[0] <= max(a[0], b[0]) and min(a[1], b[1]) <= c[1] <= max(a[1], b[1])
+
+    for i in range(n):
+        a, b = points[i], points[(i + 1) % n]
+        for j in range(i + 1, n):
+            if j == i or (j + 1) % n == i or (i + 1) % n == j:
+                continue  # adjacent edges share a vertex
+            c, d = points[j], points[(j + 1) % n]
+            o1, o2, o3, o4 = orient(a, b, c), orient(a, b, d), orient(c, d, a), orient(c, d, b)
+            if (o1 != o2 and o3 != o4) or (o1 == 0 and on_segment(a, b, c)) or (o2 == 0 and on_segment(a, b, d)) \
+                    or (o3 == 0 and on_segment(c, d, a)) or (o4 == 0 and on_segment(c, d, b)):
+                return i, j
+    return None
 
 
 #: A / d above which a solitary wave breaks (McCowan 1894)
@@ -494,10 +544,15 @@ def case_from_dict(data: dict, source: str = "case") -> Case:
     """Build and check a :class:`Case`; raise :class:`CaseError` listing every problem."""
     errors: list[str] = []
     case = _build(Case, data, "", errors)
-    if case is not None and not errors:
-        _validate(case, errors)
+    if case is not None:
+        try:
+            _validate(case, errors)
+        except (TypeError, AttributeError, IndexError):
+            if not errors:  # pragma: no cover - a bug, not a user mistake
+                raise  # otherwise: values already reported as wrong stopped a cross-check
     if errors:
-        raise CaseError([f"{source}: {e}" for e in errors])
+        only_unknown = all("unknown key" in e for e in errors)
+        raise CaseError([f"{source}: {e}" for e in errors], case if only_unknown else None)
     return _resolve_geometry(case)
 
 
@@ -544,13 +599,28 @@ def _resolve_geometry(case: Case) -> Case:
     return dataclasses.replace(case, walls=walls, probes=tuple(probes))
 
 
+#: the largest case file read (a case is a few kB; this refuses /dev/zero and mistakes)
+MAX_CASE_BYTES = 1 << 20
+
+
 def load_case_file(path: Path, overrides: Sequence[str] = ()) -> Case:
     """Read a TOML case file, apply ``key=value`` overrides, and check it."""
     path = Path(path)
     try:
+        if path.is_dir():
+            raise CaseError([f"{path}: is a directory, not a case file"])
+        if path.exists() and not path.is_file():
+            raise CaseError([f"{path}: not a regular file (a device or a pipe); give a TOML case file"])
+        if path.exists() and path.stat().st_size > MAX_CASE_BYTES:
+            raise CaseError([f"{path}: {path.stat().st_size} bytes is too large for a case file (at most "
+                             f"{MAX_CASE_BYTES} bytes; data belongs in a separate file such as a time_series CSV)"])
         data = tomllib.loads(path.read_text())
     except FileNotFoundError:
         raise CaseError([f"{path}: no such case file"]) from None
+    except PermissionError:
+        raise CaseError([f"{path}: permission denied"]) from None
+    except IsADirectoryError:
+        raise CaseError([f"{path}: is a directory, not a case file"]) from None
     except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
         raise CaseError([f"{path}: not valid TOML ({exc})"]) from None
     apply_overrides(data, overrides)

@@ -85,29 +85,44 @@ def write_vtu(path: Path, ps: ParticleSet, t: float | None = None) -> None:
 class SnapshotSeries:
     """Snapshots ``DIR/snapshots/frame_NNNNN.vtu`` and the ParaView collection ``DIR/snapshots.pvd``.
 
-    ``entries`` continues a series (a resumed run): frames not among them - written after the
-    checkpoint - are deleted and the collection rewritten.
+    ``entries`` continues a series (a resumed run): frames the run recorded but that are not among
+    them - written after the checkpoint - are deleted and the collection rewritten. ``recorder``
+    (a :class:`~isph.rundir.RunDirectory`) lists every frame in the run's manifest before it is
+    written; only recorded frames are ever deleted. A frame is written to a temporary file and
+    renamed, so a full disk or a kill never leaves a torn .vtu under its final name.
     """
 
-    def __init__(self, run_dir: Path, entries: Sequence[tuple[float, str]] | None = None):
+    def __init__(self, run_dir: Path, entries: Sequence[tuple[float, str]] | None = None, recorder=None):
         self.run_dir = Path(run_dir)
         self.folder = self.run_dir / "snapshots"
         self.folder.mkdir(parents=True, exist_ok=True)
         self.pvd = self.run_dir / "snapshots.pvd"
+        self.recorder = recorder
         self.entries: list[tuple[float, str]] = [(float(t), str(f)) for t, f in (entries or [])]
-        keep = {Path(f).name for _, f in self.entries}
-        for frame in self.folder.glob("frame_*.vtu"):
-            if frame.name not in keep:
-                frame.unlink()
+        if entries is not None and recorder is not None:
+            keep = {f for _, f in self.entries}
+            stale = [f for f in recorder.recorded() if f.startswith("snapshots/frame_") and f not in keep]
+            for f in stale:
+                (self.run_dir / f).unlink(missing_ok=True)
+            recorder.forget(*stale)
         if entries is not None:
             self._write_pvd()
 
     def write(self, t: float, ps: ParticleSet) -> Path:
         name = f"frame_{len(self.entries):05d}.vtu"
-        write_vtu(self.folder / name, ps, t)
+        path = self.folder / name
+        if self.recorder is not None:
+            self.recorder.record(f"snapshots/{name}")
+        tmp = self.folder / (name + ".tmp")
+        try:
+            write_vtu(tmp, ps, t)
+            os.replace(tmp, path)
+        except BaseException:
+            tmp.unlink(missing_ok=True)
+            raise
         self.entries.append((t, f"snapshots/{name}"))
         self._write_pvd()
-        return self.folder / name
+        return path
 
     def _write_pvd(self) -> None:
         rows = "\n".join(f'    <DataSet timestep="{t:.9g}" part="0" file={quoteattr(f)}/>' for t, f in self.entries)
@@ -131,8 +146,10 @@ class ProbeWriter:
     def __init__(self, path: Path, names: Sequence[str], keep_rows: int | None = None, case=None):
         self.path = Path(path)
         header = ",".join(["t", *names])
+        # line-buffered: every row reaches the file at once, so a full disk or a kill loses none
+        # of the rows before it
         if keep_rows is None:
-            self._fh = self.path.open("w", newline="")
+            self._fh = self.path.open("w", newline="", buffering=1)
             self._csv = csv.writer(self._fh, lineterminator="\n")
             self._csv.writerow(["t", *names])
             self.rows = 0
@@ -143,13 +160,12 @@ class ProbeWriter:
             tmp = self.path.with_name(self.path.name + ".tmp")
             tmp.write_text("\n".join(lines[:keep_rows + 1]) + "\n")
             tmp.replace(self.path)
-            self._fh = self.path.open("a", newline="")
+            self._fh = self.path.open("a", newline="", buffering=1)
             self._csv = csv.writer(self._fh, lineterminator="\n")
             self.rows = keep_rows
         notes = self.path.with_name(COLUMNS_NAME)
         if keep_rows is None or not notes.exists():
             _write_columns(notes, names, case)
-
 
     def write(self, t: float, values: Sequence[float]) -> None:
         self._csv.writerow([f"{t:.9g}", *("nan" if math.isnan(v) else f"{v:.9g}" for v in values)])
@@ -162,6 +178,17 @@ class ProbeWriter:
 
     def close(self) -> None:
         self._fh.close()
+
+
+def _strict(value):
+    """``value`` with non-finite floats as None (strict JSON has no NaN or Infinity)."""
+    if isinstance(value, float) and not math.isfinite(value):
+        return None
+    if isinstance(value, dict):
+        return {k: _strict(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_strict(v) for v in value]
+    return value
 
 
 #: probe kind -> (unit, the keys that place it, definition) of its column in probes.csv (as
@@ -216,9 +243,25 @@ def read_probe_columns(run_dir: Path) -> dict[str, dict]:
         return {}
 
 
+def describe_probes(run_dir: Path) -> dict[str, dict]:
+    """Column name -> description of a run's probes.csv: from probes.json, else from the run's
+    case.toml (a run written before probes.json existed); empty if neither is there."""
+    columns = read_probe_columns(run_dir)
+    case_toml = Path(run_dir) / "case.toml"
+    if not columns and case_toml.is_file():
+        from .config import CaseError, load_case_file
+
+        try:
+            columns = {c["name"]: c for c in probe_columns(load_case_file(case_toml))["columns"]}
+        except (CaseError, OSError):
+            columns = {}
+    return columns
+
+
 def write_json(path: Path, data: dict) -> None:
+    """Strict JSON (NaN and infinities written as null), atomically."""
     tmp = path.with_suffix(path.suffix + ".tmp")
-    tmp.write_text(json.dumps(data, indent=1) + "\n")
+    tmp.write_text(json.dumps(_strict(data), indent=1, allow_nan=False) + "\n")
     tmp.replace(path)
 
 

@@ -24,34 +24,29 @@ import math
 import signal
 import threading
 import time
+import warnings
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Callable
 
 import numpy as np
-from tqdm import tqdm
 
 from . import checkpoint
 from .checkpoint import CheckpointError, RunState
 from .config import Case, dump_case
+from .errors import RunInterrupted, RunOutputError, RunWarning, SimulationError  # noqa: F401 (re-exported)
 from .initial_state import build_particles
 from .io import ProbeWriter, SnapshotSeries, write_json, write_vtu
 from .moving_walls import WallMotion
 from .particles import ParticleSet
 from .pressure import PressureSolveError
 from .probes import ProbeSet
+from .progress import Progress
+from .rundir import RunDirectory, RunDirectoryError, data_files, describe_os_error
 from .stepping import Model, StageTimer, step
 
 #: how many particles a failure message names
 _NAMED = 5
-
-
-class SimulationError(RuntimeError):
-    """The run stopped before its end time; the message says where and why."""
-
-
-class RunInterrupted(RuntimeError):
-    """The run was asked to stop (SIGINT / SIGTERM) and left a checkpoint to resume from."""
 
 
 @dataclass
@@ -205,13 +200,31 @@ def _fastest(ps: ParticleSet) -> tuple[np.ndarray, np.ndarray]:
 
 
 def run_case(case: Case, out_dir: Path, progress: bool = True, resume: bool = False,
-             observer: Callable[[RunState], None] | None = None) -> dict:
+             observer: Callable[[RunState], None] | None = None, overwrite: bool = False) -> dict:
     """Run ``case`` to its end time in ``out_dir`` (from its checkpoint if ``resume``); returns the
-    summary. Raises :class:`SimulationError` on a failed check and :class:`RunInterrupted` when
-    stopped by a signal (after writing a checkpoint). ``observer`` is called with the loop state
-    after every step (the memory benchmark uses it)."""
+    summary. Raises :class:`SimulationError` on a failed check (:class:`RunOutputError` when an
+    output cannot be written), :class:`RunInterrupted` when stopped by a signal (after writing a
+    checkpoint) and :class:`~isph.rundir.RunDirectoryError` when ``out_dir`` is in use by another
+    run, holds a run and ``overwrite`` is not set, or holds files no isph run wrote
+    (:mod:`isph.rundir`). ``observer`` is called with the loop state after every step (the memory
+    benchmark uses it)."""
     out_dir = Path(out_dir)
-    out_dir.mkdir(parents=True, exist_ok=True)
+    with RunDirectory(out_dir) as rd:
+        try:
+            return _run_in(rd, case, out_dir, progress, resume, observer, overwrite)
+        except OSError as exc:
+            rd_status = "interrupted" if (out_dir / checkpoint.FILE_NAME).exists() else "failed"
+            try:
+                rd.set_status(rd_status)
+            except OSError:
+                pass
+            hint = f"; free space and continue with `isph run --resume {out_dir}`" if rd_status == "interrupted" \
+                else ""
+            raise RunOutputError(f"{describe_os_error(exc)}; the run stopped{hint}") from None
+
+
+def _run_in(rd: RunDirectory, case: Case, out_dir: Path, progress: bool, resume: bool,
+            observer: Callable[[RunState], None] | None, overwrite: bool) -> dict:
     case_text = dump_case(case)
     ckpt = out_dir / checkpoint.FILE_NAME
     initial = build_particles(case)
@@ -221,17 +234,31 @@ def run_case(case: Case, out_dir: Path, progress: bool = True, resume: bool = Fa
     probes = ProbeSet(case, initial)
     domain = _Domain(initial, case.h)
     timer = StageTimer()
+    data = data_files(case)
     if resume and ckpt.exists():
         ps, state, solver_state = checkpoint.load(ckpt, case_text)
+        rd.adopt(case.name, data)
+        changed = [f for f, digest in data.items() if rd.manifest.get("data_files", {}).get(f, digest) != digest]
+        if changed:
+            raise CheckpointError(f"{', '.join(changed)} changed since the run started: the resumed run would mix two "
+                                  f"inputs; restore the file, or start again with `isph run ... --out {out_dir} "
+                                  "--overwrite`")
         model.pressure.restore(solver_state)
         try:
             writer = ProbeWriter(out_dir / "probes.csv", probes.names, keep_rows=state.probe_rows)
         except ValueError as exc:
             raise CheckpointError(str(exc)) from None
-        snapshots = SnapshotSeries(out_dir, entries=state.snapshots)
-    else:
-        for stale in (ckpt, out_dir / "summary.json", out_dir / "failed_state.vtu"):
-            stale.unlink(missing_ok=True)
+        missing = [f for _, f in state.snapshots if not (out_dir / f).is_file()]
+        if missing:
+            warnings.warn(RunWarning(f"{len(missing)} snapshot(s) of this run are missing ({', '.join(missing[:3])}"
+                                     f"{', ...' if len(missing) > 3 else ''}); they are left out of snapshots.pvd"),
+                          stacklevel=3)
+            state.snapshots = [e for e in state.snapshots if e[1] not in missing]
+        snapshots = SnapshotSeries(out_dir, entries=state.snapshots, recorder=rd)
+        rd.set_status("running")
+    else:  # a new run; or a resumed one killed before its first checkpoint, started again from t = 0
+        rd.start(case.name, data, overwrite or resume)
+        rd.record("case.toml", "probes.csv", "probes.json", "snapshots.pvd")
         tmp = out_dir / "case.toml.tmp"  # atomic: a kill never leaves half a case to resume
         tmp.write_text(case_text)
         tmp.replace(out_dir / "case.toml")
@@ -240,7 +267,7 @@ def run_case(case: Case, out_dir: Path, progress: bool = True, resume: bool = Fa
         state = RunState(speed=speed, speed_body=speed, probe_next=case.output.probe_interval,
                          snapshot_next=case.output.snapshot_interval)
         writer = ProbeWriter(out_dir / "probes.csv", probes.names)
-        snapshots = SnapshotSeries(out_dir)
+        snapshots = SnapshotSeries(out_dir, recorder=rd)
         with timer("io"):
             writer.write(0.0, probes.sample(ps))
             snapshots.write(0.0, ps)
@@ -256,6 +283,7 @@ def run_case(case: Case, out_dir: Path, progress: bool = True, resume: bool = Fa
             state.probe_rows = writer.rows
             state.snapshots = list(snapshots.entries)
             state.wall_seconds = wall_before + (time.perf_counter() - wall0)
+            rd.record(checkpoint.FILE_NAME)
             checkpoint.save(ckpt, case_text, ps, state, model.pressure.state())
 
     status, message, failed, failed_at, bad_state = "completed", "", None, (0, 0.0), False
@@ -263,8 +291,7 @@ def run_case(case: Case, out_dir: Path, progress: bool = True, resume: bool = Fa
     wall_before = state.wall_seconds
     wall0 = time.perf_counter()
     last_checkpoint = wall0
-    bar = tqdm(total=t_end, initial=state.t, disable=not progress, unit="s", dynamic_ncols=True,
-               bar_format="{l_bar}{bar}| t = {n:.4f}/{total:.4g} s [{elapsed}<{remaining}{postfix}]")
+    bar = Progress(t_end, state.t, enabled=progress)
     try:
         with _StopRequest() as stop:
             while state.t < t_end * (1.0 - 1e-12):
@@ -313,9 +340,8 @@ def run_case(case: Case, out_dir: Path, progress: bool = True, resume: bool = Fa
                     if (snap_due is not None and snap_due.due(state.t)) or _reaches(case.output.snapshot_times, t,
                                                                                      state.t):
                         snapshots.write(state.t, ps)
-                bar.update(dt)
-                bar.set_postfix_str(f"dt = {dt:.2e} s, PPE {report.ppe_iterations} it"
-                                    + (f", {state.n_removed} removed" if state.n_removed else ""), refresh=False)
+                bar.update(state.t, f"dt = {dt:.2e} s, PPE {report.ppe_iterations} it"
+                           + (f", {state.n_removed} removed" if state.n_removed else ""))
                 if observer is not None:
                     observer(state)
                 now = time.perf_counter()
@@ -331,11 +357,15 @@ def run_case(case: Case, out_dir: Path, progress: bool = True, resume: bool = Fa
                     break
     finally:
         bar.close()
-        writer.close()
+        try:
+            writer.close()
+        except OSError:
+            pass  # the error that stopped the loop (a full disk) is the one to report
     if failed is not None:
         status = "failed"
         message = failed.message(*failed_at)
         with timer("io"):
+            rd.record("failed_state.vtu")
             write_vtu(out_dir / "failed_state.vtu", ps)  # the state the check failed on
             if bad_state:  # the final snapshot is the last good state
                 ps.x[:], ps.u[:], ps.p[:] = before
@@ -344,6 +374,7 @@ def run_case(case: Case, out_dir: Path, progress: bool = True, resume: bool = Fa
         if status != "interrupted" and (not snapshots.entries or snapshots.entries[-1][0] != state.t):
             snapshots.write(state.t, ps)  # the final (or last good) state
     if status == "interrupted":
+        rd.set_status("interrupted")
         raise RunInterrupted(message)
     steps = max(state.n, 1)
     summary = {
@@ -359,7 +390,9 @@ def run_case(case: Case, out_dir: Path, progress: bool = True, resume: bool = Fa
         "n_fluid_outside_walls": int(ps.n_fluid - np.count_nonzero(probes.inside(ps))),
         "n_removed": state.n_removed,
     }
+    rd.record("summary.json")
     write_json(out_dir / "summary.json", summary)
+    rd.set_status(status)
     if status == "failed":
         raise SimulationError(f"{message} (last good state saved in {snapshots.pvd}, the failed one in "
                               f"{out_dir / 'failed_state.vtu'})")

@@ -204,13 +204,21 @@ def resolve_cases(study: Study, extra_overrides: Sequence[str] = ()) -> dict[str
 
 
 def same_case(run_dir: Path, case: Case) -> bool:
-    """``run_dir/case.toml`` is this case. Both are compared as loaded by this version's schema, so a
+    """``run_dir/case.toml`` is this case, reading the same data files (the SHA-256 of a time_series
+    CSV in the run's manifest). The cases are compared as loaded by this version's schema, so a
     key added since the run was made counts with its default value."""
     from .config import load_case_file
+    from .rundir import MANIFEST_NAME, data_files
 
     try:
-        return dump_case(load_case_file(run_dir / "case.toml")) == dump_case(case)
-    except (OSError, CaseError):
+        if dump_case(load_case_file(run_dir / "case.toml")) != dump_case(case):
+            return False
+        data = data_files(case)
+        if not data:
+            return True
+        recorded = json.loads((run_dir / MANIFEST_NAME).read_text()).get("data_files", {})
+        return recorded == data
+    except (OSError, ValueError, AttributeError, CaseError):
         return False
 
 
@@ -264,10 +272,17 @@ def run_study(study: Study, out_dir: Path, scheduler: str | None = None, workers
     """Run every unfinished run of ``study`` into ``out_dir/runs`` through dask.distributed, then
     collect the series. ``scheduler``: the address of an existing cluster (isph installed on its
     workers); default: a local cluster of ``workers`` processes (default: one per core)."""
-    from tqdm import tqdm
+    from .rundir import DirectoryLock
 
     out_dir = Path(out_dir)
     cases = resolve_cases(study, extra_overrides)
+    with DirectoryLock(out_dir, "study"):  # two studies into one directory would delete each other's runs
+        return _run_study_in(study, out_dir, cases, scheduler, workers, threads_per_run, progress)
+
+
+def _run_study_in(study, out_dir, cases, scheduler, workers, threads_per_run, progress) -> StudyResult:
+    from tqdm import tqdm
+
     runs_dir = out_dir / "runs"
     runs_dir.mkdir(parents=True, exist_ok=True)
     result = StudyResult(out_dir)
