@@ -15,6 +15,8 @@ from isph.probes import ProbeSet
 from isph.simulation import run_case
 
 LAW = GoringSolitary(0.05, 0.25, 9.81)
+#: solitary_impact's 0.02 m sensors are smaller than the coarse spacings of these tests (refused, issue 15)
+COARSE_SENSORS = ("probes.P1.size=0.05", "probes.P2.size=0.05")
 
 
 def test_profile_error_is_zero_for_the_analytical_wave_and_sees_a_phase_lag():
@@ -51,7 +53,7 @@ def test_surface_profile_reads_the_top_particle_of_each_column():
 
 @pytest.mark.parametrize("angle", [90.0, 120.0])
 def test_end_wall_angle_turns_the_last_segment_and_the_sensors_follow(angle):
-    case = load_case("solitary_impact", [f"walls.tank.end_angle={angle}", "resolution.dx=0.05"])
+    case = load_case("solitary_impact", [f"walls.tank.end_angle={angle}", "resolution.dx=0.05", *COARSE_SENSORS])
     (xb, yb), (xc, yc) = case.walls[0].points[-2:]
     # the angle between the bed (pointing back to the fluid) and the face, on the fluid side
     measured = math.degrees(math.atan2(yc - yb, xc - xb))
@@ -78,11 +80,12 @@ def test_end_angle_needs_two_segments_and_a_wall_name_must_exist():
 
 def test_fluid_outside_the_walls_is_an_error_unless_clipped():
     with pytest.raises(CaseError, match="lie outside the walls"):
-        build_particles(load_case("solitary_impact", ["resolution.dx=0.05", "fluid.water.clip_to_walls=false"]))
+        build_particles(load_case("solitary_impact", ["resolution.dx=0.05", "fluid.water.clip_to_walls=false",
+                                                      *COARSE_SENSORS]))
 
 
 def test_dynamic_pressure_and_runup_probes_on_still_water():
-    case = load_case("solitary_impact", ["resolution.dx=0.025"])
+    case = load_case("solitary_impact", ["resolution.dx=0.025", *COARSE_SENSORS])
     ps = build_particles(case)
     probes = ProbeSet(case, ps)
     values = dict(zip(probes.names, probes.sample(ps)))

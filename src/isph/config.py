@@ -231,15 +231,26 @@ class Wall:
     motion: Motion = field(default_factory=Motion, metadata=dict(kind="section"))
 
 
+FLUID_SHAPES = ("rectangle", "polygon", "circle", "ellipse")
+
+
 @dataclass(frozen=True)
 class Fluid:
     name: str = _f(REQUIRED, "str", "", "name of the region")
-    shape: str = _f("rectangle", "str", "", "rectangle (min, max) or polygon (points)",
-                    choices=("rectangle", "polygon"))
+    shape: str = _f("rectangle", "str", "", "rectangle (min, max), polygon (points), circle (centre, radius) or "
+                    "ellipse (centre, semi_axes)", choices=FLUID_SHAPES)
     min: tuple = _f(None, "vec2?", "m", "lower-left corner of a rectangle")
     max: tuple = _f(None, "vec2?", "m", "upper-right corner of a rectangle")
     points: tuple = _f(None, "points?", "m", "polygon vertices [[x, y], ...]")
-    velocity: tuple = _f((0.0, 0.0), "vec2", "m/s", "initial velocity at the region's lower-left corner")
+    centre: tuple = _f(None, "vec2?", "m", "centre of a circle or ellipse (its lattice is symmetric about it: "
+                       "particles at centre + (k + 1/2) dx)")
+    radius: float = _f(None, "float?", "m", "radius of a circle", lo=0.0, lo_open=True)
+    semi_axes: tuple = _f(None, "vec2?", "m", "semi-axes [a, b] of an ellipse along x and y")
+    velocity: tuple = _f((0.0, 0.0), "vec2", "m/s", "initial velocity at `velocity_origin`")
+    velocity_origin: tuple = _f(None, "vec2?", "m", "point at which the initial velocity is `velocity` (it matters "
+                                "with a velocity_gradient; default: the lower-left corner of the region's bounding "
+                                "box: a rectangle's min, a polygon's smallest x and smallest y, which may lie outside "
+                                "it; a circle's or ellipse's centre minus its semi-axes)")
     velocity_gradient: tuple = _f(((0.0, 0.0), (0.0, 0.0)), "mat2", "1/s",
                                   "[[du/dx, du/dy], [dv/dx, dv/dy]]: initial velocity varies linearly")
     hydrostatic: bool = _f(True, "bool", "", "start from the hydrostatic pressure rho0 |g| (surface - y)")
@@ -250,27 +261,38 @@ class Fluid:
 
 
 PROBE_KINDS = ("pressure", "wave_gauge", "surge_front", "column_height", "runup")
+GAUGE_READINGS = ("connected", "highest")
 
 
 @dataclass(frozen=True)
 class Probe:
-    name: str = _f(REQUIRED, "str", "", "column name in probes.csv")
+    name: str = _f(REQUIRED, "str", "", "column name in probes.csv: printable, without comma, double quote or "
+                   "leading and trailing spaces, not `t`")
     kind: str = _f(REQUIRED, "str", "", "pressure (Pa), wave_gauge (m), surge_front (m), column_height (m), "
                    "runup (m: highest water on a wall)", choices=PROBE_KINDS)
-    position: tuple = _f(None, "vec2?", "m", "pressure: sensor centre on a wall (or give `wall` and `height`)")
+    position: tuple = _f(None, "vec2?", "m", "pressure: sensor centre on a wall line, within dx/2 of it (or give "
+                         "`wall` and `height`)")
     height: float = _f(None, "float?", "m", "pressure: sensor centre on the last segment of wall `wall`, this "
                        "high above that segment's first vertex")
-    size: float = _f(None, "float?", "m", "pressure: sensor extent along the wall (default 2 dx)",
-                     lo=0.0, lo_open=True)
-    x: float = _f(None, "float?", "m", "wave_gauge / column_height: gauge abscissa; surge_front: origin "
-                                       "(default: the fluid's initial edge)")
+    size: float = _f(None, "float?", "m", "pressure: length of the sensor face along its wall segment, at least dx "
+                     "(default 2 dx); the reading is the mean over the face of the wall-line pressure, interpolated "
+                     "linearly between the wall particles of that segment", lo=0.0, lo_open=True)
+    x: float = _f(None, "float?", "m", "wave_gauge / column_height: gauge abscissa; surge_front: origin (default: "
+                  "the initial fluid's trailing edge, its smallest x - dx/2 for direction +1, its largest x + dx/2 "
+                  "for -1: the back wall of a dam break)")
     window: float = _f(None, "float?", "m", "wave_gauge / column_height: half-width of the gauge window "
                                             "(default dx)", lo=0.0, lo_open=True)
+    reading: str = _f("connected", "str", "", "wave_gauge / column_height: connected = the top of the water column "
+                      "standing on the bed under the gauge (walked up from the bed through the fluid particles "
+                      "within `window` until a vertical gap of more than 2 dx: spray and drops above a gap do not "
+                      "count; NaN when the bed is dry); highest = the highest fluid particle within `window`",
+                      choices=GAUGE_READINGS)
     datum: float = _f(0.0, "float", "m", "wave_gauge / column_height / runup: level subtracted from the height")
     still_water_level: float = _f(None, "float?", "m", "pressure: report the dynamic pressure, total minus the "
                                   "hydrostatic rho0 |g| max(level - y, 0) at the sensor centre")
     wall: str = _f(None, "str?", "", "runup: the highest fluid particle within `window` (default 2 dx) of the "
-                   "last segment of this wall (and at x >= `x` when given); pressure: the wall of `height`")
+                   "last segment of this wall (and at x >= `x` when given); pressure: the wall the sensor is on "
+                   "(needed with `height`; else the wall line nearest to `position`)")
     direction: float = _f(1.0, "float", "-", "surge_front: +1 runs toward +x, -1 toward -x",
                           choices=(1.0, -1.0))
 
@@ -473,6 +495,8 @@ def _validate(case: Case, errors: list[str]) -> None:
                 errors.append(f"{key}.max: {fl.max} must lie above and to the right of min {fl.min}")
             elif res and res.dx and (fl.max[0] - fl.min[0] < res.dx or fl.max[1] - fl.min[1] < res.dx):
                 errors.append(f"{key}: the region is thinner than one particle spacing dx = {res.dx} m")
+        elif fl.shape in ("circle", "ellipse"):
+            _validate_round_region(fl, key, res.dx if res else None, errors)
         elif fl.points is None or len(fl.points) < 3:
             errors.append(f"{key}.points: a polygon needs at least three points")
         else:
@@ -485,6 +509,9 @@ def _validate(case: Case, errors: list[str]) -> None:
             continue
         key = f"probes[{i}]"
         wall_names = [w.name for w in case.walls if w is not None]
+        _validate_probe_name(pr.name, key, errors)
+        if pr.kind == "pressure" and res and res.dx:
+            _validate_sensor(pr, key, case.walls, res.dx, errors)
         if pr.kind == "pressure" and pr.position is None and (pr.wall is None or pr.height is None):
             errors.append(f"{key}.position: a pressure probe needs a position [x, y] on a wall, or `wall` and "
                           "`height`")
@@ -494,6 +521,92 @@ def _validate(case: Case, errors: list[str]) -> None:
             errors.append(f"{key}.wall: a runup probe needs the name of one of the walls")
         if pr.kind in ("wave_gauge", "column_height") and pr.x is None:
             errors.append(f"{key}.x: a {pr.kind} probe needs the abscissa x of the gauge")
+
+
+def _validate_round_region(fl: "Fluid", key: str, dx: float | None, errors: list[str]) -> None:
+    """A circle needs centre and radius, an ellipse centre and two positive semi-axes, each at least dx/2."""
+    axes = None
+    if fl.centre is None:
+        errors.append(f"{key}.centre: the {fl.shape} needs its centre [x, y]")
+    if fl.shape == "circle":
+        if fl.radius is None:
+            errors.append(f"{key}.radius: a circle needs its radius")
+        else:
+            axes = (fl.radius, fl.radius)
+    elif fl.semi_axes is None:
+        errors.append(f"{key}.semi_axes: an ellipse needs its semi-axes [a, b]")
+    elif min(fl.semi_axes) <= 0.0:
+        errors.append(f"{key}.semi_axes: {list(fl.semi_axes)} must both be > 0")
+    else:
+        axes = fl.semi_axes
+    if axes is not None and dx and 2.0 * min(axes) < dx:
+        errors.append(f"{key}: the region is thinner than one particle spacing dx = {dx:g} m")
+
+
+def _validate_probe_name(name: str | None, key: str, errors: list[str]) -> None:
+    """A probe name is a probes.csv column: printable, no comma or double quote, no leading or trailing
+    space, not empty and not the time column ``t`` (issue 15, defect 2)."""
+    if name is None:
+        return
+    why = None
+    if not name.strip():
+        why = "it is empty"
+    elif name != name.strip():
+        why = "it starts or ends with a space"
+    elif "," in name or '"' in name:
+        why = "it holds a comma or a double quote"
+    elif not name.isprintable():
+        why = "it holds a line break or another control character"
+    elif name == "t":
+        why = "t is the time column"
+    if why:
+        errors.append(f"{key}.name: the probe name {name!r} cannot be a probes.csv column: {why}")
+
+
+def _validate_sensor(pr: "Probe", key: str, walls: tuple, dx: float, errors: list[str]) -> None:
+    """A pressure sensor's face lies on one wall segment: its centre within dx/2 of a wall line, its
+    size at least dx and the face (size along the segment) within the segment's ends."""
+    who = f"probe {pr.name!r}"
+    if pr.size is not None and pr.size < dx * (1.0 - 1e-9):
+        errors.append(f"{key}.size: {who} is {pr.size:g} m across, less than the particle spacing dx = {dx:g} m "
+                      "(a sensor face spans at least one wall particle)")
+    lines = {}
+    for w in walls:
+        if w is None or w.points is None or len(w.points) < 2:
+            continue
+        pts = w.points
+        if w.end_angle is not None and len(pts) >= 3:
+            try:
+                pts = turned_end(pts, w.fluid_side, w.end_angle)
+            except (ZeroDivisionError, ValueError):  # coincident points: reported with the wall
+                pass
+        lines[w.name] = pts
+    if pr.wall is not None and pr.wall not in lines:
+        return  # reported as an unknown wall
+    position = pr.position
+    if position is None and pr.wall is not None and pr.height is not None:
+        position = wall_point_at_height(lines[pr.wall], pr.height)
+    if position is None or not all(math.isfinite(v) for v in position) or not lines:
+        return
+    from .geometry import nearest_segment
+
+    names = [pr.wall] if pr.wall is not None else list(lines)
+    iw, seg, dist, along = nearest_segment([lines[n] for n in names], position)
+    if iw < 0:
+        return
+    where = f"({position[0]:g}, {position[1]:g})"
+    if dist > 0.5 * dx * (1.0 + 1e-9):
+        errors.append(f"{key}.position: {who} at {where} is {dist:.4g} m from the nearest wall line (wall "
+                      f"{names[iw]!r}); a pressure sensor must lie on a wall line, within dx/2 = {0.5 * dx:g} m")
+        return
+    (x0, y0), (x1, y1) = lines[names[iw]][seg], lines[names[iw]][seg + 1]
+    length = math.hypot(x1 - x0, y1 - y0)
+    half = 0.5 * (pr.size if pr.size is not None else 2.0 * dx)
+    tol = 1e-6 * dx
+    if along - half < -tol or along + half > length + tol:
+        errors.append(f"{key}.size: the face of {who} ({2 * half:g} m centred {along:.4g} m along segment {seg} of "
+                      f"wall {names[iw]!r}, {length:.4g} m long) runs past the end of the segment; move it or make "
+                      "it smaller")
 
 
 def _self_intersection(points) -> tuple[int, int] | None:

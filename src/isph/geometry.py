@@ -3,7 +3,8 @@
 Conventions (docs/cases.md):
 
 * A fluid region is filled cell-centred: particles at (k + 1/2) dx from its lower-left
-  corner, each standing for a dx x dx cell, so the region's area is the fluid's area.
+  corner (an ellipse: from its centre, symmetric), each standing for a dx x dx cell, so the
+  region's area is the fluid's area.
 * A wall polyline is the physical boundary. Its wall particles sit half a spacing
   behind it (on the side away from the fluid) and its dummy layers k = 1..K at
   (k + 1/2) dx behind it, so that a fluid lattice touching the wall continues without a
@@ -38,6 +39,38 @@ def fill_polygon(points: np.ndarray, dx: float) -> np.ndarray:
     candidates = fill_rectangle((lo[0], lo[1]), (hi[0] + dx, hi[1] + dx), dx)
     inside = _MplPath(points).contains_points(candidates, radius=-1e-9 * dx)
     return candidates[inside]
+
+
+def fill_ellipse(centre: tuple[float, float], semi_axes: tuple[float, float], dx: float) -> np.ndarray:
+    """Cell-centred lattice points inside the ellipse ((x - xc)/a)^2 + ((y - yc)/b)^2 < 1, the lattice
+    symmetric about the centre (particles at centre + (k + 1/2) dx): about pi a b / dx^2 of them."""
+    (xc, yc), (a, b) = centre, semi_axes
+    kx, ky = int(math.ceil(a / dx)), int(math.ceil(b / dx))
+    gx = xc + (np.arange(-kx, kx) + 0.5) * dx
+    gy = yc + (np.arange(-ky, ky) + 0.5) * dx
+    X, Y = np.meshgrid(gx, gy, indexing="xy")
+    x = np.column_stack([X.ravel(), Y.ravel()])
+    return x[((x[:, 0] - xc) / a) ** 2 + ((x[:, 1] - yc) / b) ** 2 < 1.0]
+
+
+def nearest_segment(polylines: list[np.ndarray], point) -> tuple[int, int, float, float]:
+    """(polyline, segment, distance, arc length along the segment of the foot point) of the polyline
+    segment nearest to ``point`` (the first of equally near ones; (-1, -1, inf, nan) if none)."""
+    best = (-1, -1, math.inf, math.nan)
+    q = np.asarray(point, dtype=np.float64)
+    with np.errstate(all="ignore"):  # extreme coordinates give inf / nan distances, never the nearest
+        for i, points in enumerate(polylines):
+            points = np.asarray(points, dtype=np.float64)
+            for s in range(len(points) - 1):
+                a, ab = points[s], points[s + 1] - points[s]
+                length = float(np.hypot(*ab))
+                if not 0.0 < length < math.inf:
+                    continue
+                along = float(np.clip((q - a) @ ab / length, 0.0, length))
+                d = float(np.hypot(*(q - a - along * ab / length)))
+                if d < best[2] - 1e-12 * max(length, 1.0):
+                    best = (i, s, d, along)
+    return best
 
 
 def segment_normals(points: np.ndarray, fluid_side: str) -> np.ndarray:

@@ -1,8 +1,9 @@
 """Turn a checked :class:`~isph.config.Case` into the initial particle set.
 
 Also performs the geometric checks that need generated particles: fluid outside the
-walls or overlapping them, probes outside the domain or off every wall. Problems are
-raised together as a :class:`~isph.config.CaseError`, before any time step.
+walls or overlapping them, probes outside the domain (a pressure sensor off its wall line is
+refused with the case, isph.config). Problems are raised together as a
+:class:`~isph.config.CaseError`, before any time step.
 """
 
 from __future__ import annotations
@@ -14,7 +15,7 @@ from scipy.spatial import cKDTree
 
 from .config import Case, CaseError
 from .geometry import (
-    assign_owners, fill_polygon, fill_rectangle, remove_close, segment_normals, signed_distance_to_walls,
+    assign_owners, fill_ellipse, fill_polygon, fill_rectangle, remove_close, segment_normals, signed_distance_to_walls,
     wall_particles,
 )
 from .particles import ParticleSet
@@ -33,6 +34,9 @@ def estimated_particles(case: Case) -> float:
         for fl in case.fluid:
             if fl.shape == "rectangle" and fl.min is not None and fl.max is not None:
                 area = abs((np.float64(fl.max[0]) - fl.min[0]) * (np.float64(fl.max[1]) - fl.min[1]))
+            elif fl.shape in ("circle", "ellipse"):
+                a, b = region_semi_axes(fl)
+                area = np.pi * np.float64(a) * np.float64(b)
             elif fl.points is not None and len(fl.points) >= 3:
                 pts = np.array(fl.points, dtype=np.float64)
                 x, y = pts[:, 0], pts[:, 1]
@@ -45,6 +49,11 @@ def estimated_particles(case: Case) -> float:
             pts = np.array(wall.points, dtype=np.float64)
             n += np.hypot(*np.diff(pts, axis=0).T).sum() / dx * layers
     return float(n)
+
+
+def region_semi_axes(fl) -> tuple[float, float]:
+    """Semi-axes (a, b) of a circle (radius, radius) or an ellipse region."""
+    return (fl.radius, fl.radius) if fl.shape == "circle" else tuple(fl.semi_axes)
 
 
 def dummy_layer_count(case: Case) -> int:
@@ -63,6 +72,11 @@ def _fluid_particles(case: Case, errors: list[str]):
             x = fill_rectangle(fl.min, fl.max, dx)
             corner = np.array(fl.min)
             top = fl.max[1]
+        elif fl.shape in ("circle", "ellipse"):
+            axes = np.array(region_semi_axes(fl))
+            x = fill_ellipse(fl.centre, axes, dx)
+            corner = np.array(fl.centre) - axes
+            top = fl.centre[1] + axes[1]
         else:
             pts = np.array(fl.points)
             x = fill_polygon(pts, dx)
@@ -71,6 +85,8 @@ def _fluid_particles(case: Case, errors: list[str]):
         if len(x) == 0:
             errors.append(f"fluid[{i}] ({fl.name}): no particle fits in the region at dx = {dx} m")
             continue
+        if fl.velocity_origin is not None:
+            corner = np.array(fl.velocity_origin)  # where `velocity` holds (else the bounding-box corner)
         grad = np.array(fl.velocity_gradient)
         u = np.array(fl.velocity)[None, :] + (x - corner) @ grad.T
         level = top if fl.surface_level is None else fl.surface_level
@@ -191,10 +207,10 @@ def _check_probes(case: Case, fluid_x, wall_x, errors: list[str]) -> None:
         key = f"probes[{i}] ({pr.name})"
         if pr.kind == "pressure":
             x, y = pr.position
+            # on a wall line, within dx/2, and the face on one segment: checked with the case (config)
             if not (lo[0] - dx <= x <= hi[0] + dx and lo[1] - dx <= y <= hi[1] + dx):
-                errors.append(f"{key}.position: {pr.position} is outside the domain {tuple(lo)}-{tuple(hi)}")
-            elif len(wall_x) == 0 or cKDTree(wall_x).query(pr.position)[0] > 0.5 * (pr.size or 2 * dx) + dx:
-                errors.append(f"{key}.position: {pr.position} is not on a wall (no wall particle within the sensor)")
+                errors.append(f"{key}.position: {pr.position} is outside the domain ({lo[0]:.4g}, {lo[1]:.4g})-"
+                              f"({hi[0]:.4g}, {hi[1]:.4g})")
         elif pr.kind in ("wave_gauge", "column_height") or (pr.kind == "surge_front" and pr.x is not None):
             if not (lo[0] - dx <= pr.x <= hi[0] + dx):
                 errors.append(f"{key}.x: {pr.x} m is outside the domain [{lo[0]:.4g}, {hi[0]:.4g}] m")
