@@ -539,6 +539,9 @@ def _add_study(sub) -> None:
                    help="override a case key in every run, e.g. --set time.t_end=0.5 (repeatable)")
     p.add_argument("--report-only", action="store_true", help="run nothing: write the report of the runs in DIR")
     p.add_argument("--dry-run", action="store_true", help="list the runs and whether each is finished; run nothing")
+    p.add_argument("--export", choices=["nc"], default=None,
+                   help="also write the collected series as DIR/series.nc (netCDF for xarray: value(run, probe, "
+                        "sample), t(run, sample), units per probe; docs/outputs.md)")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=_cmd_study)
 
@@ -589,6 +592,13 @@ def _cmd_study(args) -> int:
         print(f"  {'pass' if check.passed else 'FAIL'}  {check.name}: {check.value:.3g} (limit {check.limit:g}); "
               f"{check.detail}")
     print(f"report in {args.out / 'report.md'}; figures: {', '.join(str(p) for p in report.figures)}")
+    if args.export:
+        from .export import ExportError, export_study
+
+        try:
+            print(f"series exported to {export_study(args.out, args.export)}")
+        except ExportError as exc:
+            raise UserError(str(exc)) from None
     return 1 if failed or not all(c.passed for c in report.checks) else 0
 
 

@@ -164,7 +164,9 @@ def build_particles(case: Case) -> ParticleSet:
     if len(fluid_x) and polylines:
         side = signed_distance_to_walls(fluid_x, polylines)
         boundary = np.concatenate([wall_x, dummy_x])
-        d, _ = cKDTree(boundary).query(fluid_x, k=1)
+        # only distances below dx/2 matter (overlap): the bound makes the search local - unbounded, a
+        # particle deep inside the fluid searched half the tank (21 s for `isph check` at 5e5 particles)
+        d, _ = cKDTree(boundary).query(fluid_x, k=1, distance_upper_bound=dx)
         if clip.any():  # regions that fill up to the walls
             drop = clip & ((side <= 0.0) | (d < 0.5 * dx - 1e-9 * dx))
             fluid_x, fluid_u, fluid_p, hydro, side, d = (a[~drop] for a in (fluid_x, fluid_u, fluid_p, hydro, side, d))

@@ -128,19 +128,10 @@ def plot_run(run_dir: Path, max_snapshots: int = 6) -> list[Path]:
 
 
 def probe_units(run_dir: Path) -> dict[str, str]:
-    """Probe name -> unit of a run's probes.csv columns: from probes.json, else from the run's
-    case.toml (a run written before probes.json existed); empty if neither is there."""
-    from .io import probe_columns, read_probe_columns
+    """Probe name -> unit of a run's probes.csv columns (:func:`isph.io.describe_probes`)."""
+    from .io import describe_probes
 
-    columns = read_probe_columns(run_dir)
-    if not columns and (Path(run_dir) / "case.toml").is_file():
-        from .config import CaseError, load_case_file
-
-        try:
-            columns = {c["name"]: c for c in probe_columns(load_case_file(Path(run_dir) / "case.toml"))["columns"]}
-        except CaseError:
-            columns = {}
-    return {name: c.get("unit", "") for name, c in columns.items()}
+    return {name: c.get("unit", "") for name, c in describe_probes(run_dir).items()}
 
 
 def _with_unit(label: str, unit: str) -> str:
