@@ -130,3 +130,12 @@ def test_a_sensor_on_a_piston_reads_its_face_and_moves_with_it():
     piston = np.arange(ps.n)[ps.wall][ps.wall_id[ps.wall] == 1]
     ps.x[piston, 0] += 0.1
     assert dict(zip(probes.names, probes.sample(ps)))["paddle"] == values["paddle"]
+
+
+def test_sensors_on_a_sloping_end_wall_read_no_dynamic_pressure_in_still_water():
+    """solitary_impact with the 120-degree end wall, still water: the dynamic pressures P1 and P2 are 0
+    (the old disc average of the nearest particles read 5.28 and -33.20 Pa)."""
+    from isph.cases import load_case
+
+    _, _, values = _read(load_case("solitary_impact", ["walls.tank.end_angle=120"]))
+    assert values["P1"] == pytest.approx(0.0, abs=1e-6) and values["P2"] == pytest.approx(0.0, abs=1e-6)

@@ -26,7 +26,7 @@ import math
 
 import numpy as np
 
-from .config import Case, Probe, turned_end
+from .config import Case, Probe
 from .geometry import nearest_segment, segment_normals
 from .particles import ParticleSet
 
@@ -60,8 +60,7 @@ class ProbeSet:
                              for p in self.probes if p.kind == "pressure" and p.still_water_level is not None}
         walls = {w.name: np.array(w.points, dtype=float) for w in case.walls}
         self._runup_wall = {p.name: walls[p.wall][-2:] for p in self.probes if p.kind == "runup"}  # last segment
-        lines = [np.array(w.points if w.end_angle is None else turned_end(w.points, w.fluid_side, w.end_angle),
-                          dtype=float) for w in case.walls]
+        lines = [np.array(w.points, dtype=float) for w in case.walls]  # end angles applied (config)
         # (indices among the wall particles, weights): fluid particles may be removed during a run
         self._sensor = {p.name: sensor_weights(p, case, lines, ps) for p in self.probes if p.kind == "pressure"}
         self._bed = {p.name: bed_level(lines, [w.fluid_side for w in case.walls], p.x)
