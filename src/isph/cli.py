@@ -602,6 +602,35 @@ def _cmd_study(args) -> int:
     return 1 if failed or not all(c.passed for c in report.checks) else 0
 
 
+# ---------------------------------------------------------------------------- schema
+
+
+def _add_schema(sub) -> None:
+    p = sub.add_parser(
+        "schema", help="print the case format as JSON Schema (for editors that validate case files)",
+        description=("Print the case format as JSON Schema (draft 2020-12), generated from the case schema: types, "
+                     "units, ranges, choices, required and unknown keys (docs/outputs.md). Cross-key and geometry "
+                     "checks stay with `isph check`."),
+    )
+    p.add_argument("--out", type=Path, default=None, metavar="FILE", help="write it to FILE instead of stdout")
+    p.set_defaults(func=_cmd_schema)
+
+
+def _cmd_schema(args) -> int:
+    from .schema import schema_json
+
+    text = schema_json()
+    if args.out is None:
+        sys.stdout.write(text)
+        return 0
+    try:
+        args.out.write_text(text)
+    except OSError as exc:
+        raise UserError(f"cannot write {args.out}: {exc.strerror or exc}") from None
+    print(f"JSON Schema of the case format written to {args.out}")
+    return 0
+
+
 # ---------------------------------------------------------------------------- entry point
 
 
@@ -617,6 +646,7 @@ def build_parser() -> argparse.ArgumentParser:
     _add_plot(sub)
     _add_validate(sub)
     _add_study(sub)
+    _add_schema(sub)
     return parser
 
 
