@@ -158,3 +158,14 @@ def test_probe_notes_follow_the_case_given_or_beside_and_are_never_guessed(tmp_p
     (other / "case.toml").write_text(dump_case(case))
     ProbeWriter(other / "probes.csv", ["a", "b"]).close()
     assert not (other / "probes.json").exists() and read_probe_columns(other) == {}
+
+
+def test_the_outputs_page_documents_every_snapshot_array_and_probe_kind():
+    from pathlib import Path
+
+    page = (Path(__file__).parents[1] / "docs" / "outputs.md").read_text()
+    for name, (_, unit) in SNAPSHOT_FIELDS.items():
+        assert f"| `{name}` |" in page, name
+    for kind, (unit, _, _) in PROBE_COLUMNS.items():
+        assert f"| `{kind}` | {unit} |" in page, kind
+    assert "TimeValue" in page and "isph schema" in page and "--export nc" in page

@@ -195,12 +195,15 @@ def _strict(value):
 #: docs/cases.md defines the probes)
 PROBE_COLUMNS = {
     "pressure": ("Pa", ("position", "wall", "height", "size"),
-                 "wall pressure over the sensor, carried to the wall line; the dynamic pressure (total minus "
-                 "rho0 |g| (still_water_level - y)) when still_water_level is set"),
-    "wave_gauge": ("m", ("x", "window", "datum"), "free-surface elevation at abscissa x, above datum"),
+                 "mean over the sensor face (size along its wall segment) of the wall-line pressure; the dynamic "
+                 "pressure (total minus rho0 |g| (still_water_level - y)) when still_water_level is set"),
+    "wave_gauge": ("m", ("x", "window", "reading", "datum"),
+                   "free-surface elevation at abscissa x above datum: the top of the water column standing on the "
+                   "bed (reading = connected) or the highest fluid within the window (reading = highest)"),
     "surge_front": ("m", ("x", "direction"), "distance of the foremost fluid from the origin x (default: the "
-                                              "fluid's initial edge) along direction"),
-    "column_height": ("m", ("x", "window", "datum"), "height of the water column at abscissa x, above datum"),
+                                              "initial fluid's trailing edge) along direction"),
+    "column_height": ("m", ("x", "window", "reading", "datum"),
+                      "height of the water column at abscissa x above datum (reading as for wave_gauge)"),
     "runup": ("m", ("wall", "x", "window", "datum"), "highest water on the last segment of wall `wall`, above "
                                                       "datum"),
 }
