@@ -58,6 +58,12 @@ class RunState:
     dt_max: float = 0.0
     wall_seconds: float = 0.0
     n_removed: int = 0
+    # how often the safety nets acted, summed over the steps (particle-steps) and the largest shift
+    guarded_sum: int = 0
+    released_sum: int = 0
+    collided_sum: int = 0
+    shift_mean_sum: float = 0.0
+    shift_max: float = 0.0
 
 
 def save(path: Path, case_text: str, ps: ParticleSet, state: RunState, solver_state: dict | None) -> None:
@@ -71,6 +77,8 @@ def save(path: Path, case_text: str, ps: ParticleSet, state: RunState, solver_st
         "wall_seconds": state.wall_seconds, "n_removed": state.n_removed,
         "iterations_sum": state.iterations_sum, "iterations_max": state.iterations_max,
         "solves_sum": state.solves_sum, "dt_min": state.dt_min, "dt_max": state.dt_max,
+        "safety_nets": [state.guarded_sum, state.released_sum, state.collided_sum, state.shift_mean_sum,
+                        state.shift_max],
         "solver": None if solver_state is None else {k: v for k, v in solver_state.items() if k != "matrix"},
     }
     arrays = {f"ps_{name}": getattr(ps, name) for name in _ARRAYS}
@@ -123,6 +131,9 @@ def _unpack(meta: dict, arrays: dict) -> tuple[ParticleSet, RunState, dict | Non
                      snapshots=[tuple(s) for s in meta["snapshots"]], iterations_sum=meta["iterations_sum"],
                      iterations_max=meta["iterations_max"], solves_sum=meta["solves_sum"], dt_min=meta["dt_min"],
                      dt_max=meta["dt_max"], wall_seconds=meta["wall_seconds"], n_removed=meta["n_removed"])
+    nets = meta.get("safety_nets", [0, 0, 0, 0.0, 0.0])
+    state.guarded_sum, state.released_sum, state.collided_sum = int(nets[0]), int(nets[1]), int(nets[2])
+    state.shift_mean_sum, state.shift_max = float(nets[3]), float(nets[4])
     solver = meta.get("solver")
     if solver is not None and "amg_data" in arrays:
         shape = tuple(int(v) for v in arrays["amg_shape"])

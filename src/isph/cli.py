@@ -366,6 +366,11 @@ def _cmd_run(args) -> int:
           f"iterations on average"
           + (f"; {removed} fluid particles removed after leaving the tank" if removed else "")
           + f"); results in {out}")
+    nets = summary.get("safety_nets")
+    if nets:
+        print(f"isph run: safety nets (particle-steps): wall guard {nets['wall_guard_moves']}, tension release "
+              f"{nets['tension_released']}, collisions {nets['collisions_damped']}; shift mean "
+              f"{nets['shift_mean_dx']:.2g} dx, max {nets['shift_max_dx']:.2g} dx")
     return 0
 
 

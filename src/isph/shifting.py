@@ -45,11 +45,11 @@ def _concentration_gradient(offsets, indices, xij, yij, rij, w, dwdr, volume, w_
 
 def shift_particles(stencil: Stencil, x: np.ndarray, u: np.ndarray, surface: np.ndarray, grad_op: GradientOperator,
                     dt: float, dx: float, coefficient: float = 2.0, max_shift: float = 0.2,
-                    speed_scale: str = "local", correct_velocity: bool = True) -> float:
+                    speed_scale: str = "local", correct_velocity: bool = True) -> tuple[float, float]:
     """Shift the fluid particles (the first len(surface) rows of x and u) in place.
 
-    ``surface`` flags the particles that shift only tangentially. Returns the largest
-    shift in units of dx.
+    ``surface`` flags the particles that shift only tangentially. Returns the largest and the
+    mean shift in units of dx.
     """
     nf = surface.shape[0]
     nl = stencil.neighbours
@@ -77,4 +77,6 @@ def shift_particles(stencil: Stencil, x: np.ndarray, u: np.ndarray, surface: np.
         u[:nf, 0] += dr[:, 0] * gux[:, 0] + dr[:, 1] * gux[:, 1]
         u[:nf, 1] += dr[:, 0] * guy[:, 0] + dr[:, 1] * guy[:, 1]
     x[:nf] += dr
-    return float(min(length.max(), cap) / dx) if nf else 0.0
+    if not nf:
+        return 0.0, 0.0
+    return float(min(length.max(), cap) / dx), float(np.minimum(length, cap).mean() / dx)

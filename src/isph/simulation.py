@@ -333,6 +333,11 @@ def _run_in(rd: RunDirectory, case: Case, out_dir: Path, progress: bool, resume:
                 state.iterations_sum += report.ppe_iterations
                 state.iterations_max = max(state.iterations_max, report.ppe_iterations)
                 state.solves_sum += report.ppe_solves
+                state.guarded_sum += report.n_wall_guarded
+                state.released_sum += report.n_released
+                state.collided_sum += report.n_collided
+                state.shift_mean_sum += report.shift_mean
+                state.shift_max = max(state.shift_max, report.shift_max)
                 state.dt_min, state.dt_max = min(state.dt_min, dt), max(state.dt_max, dt)
                 with timer("io"):
                     if probe_due.due(state.t):
@@ -389,6 +394,12 @@ def _run_in(rd: RunDirectory, case: Case, out_dir: Path, progress: bool, resume:
         "stage_seconds": dict(timer.seconds), "snapshots": len(snapshots.entries),
         "n_fluid_outside_walls": int(ps.n_fluid - np.count_nonzero(probes.inside(ps))),
         "n_removed": state.n_removed,
+        # how often each safety net acted (particle-steps; shifts in dx): none of them is silent
+        "safety_nets": {
+            "wall_guard_moves": state.guarded_sum, "tension_released": state.released_sum,
+            "collisions_damped": state.collided_sum, "shift_mean_dx": state.shift_mean_sum / steps,
+            "shift_max_dx": state.shift_max,
+        },
     }
     rd.record("summary.json")
     write_json(out_dir / "summary.json", summary)

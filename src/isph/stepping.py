@@ -157,6 +157,11 @@ class StepReport:
     ppe_iterations: int = 0  # Krylov iterations of all the step's solves
     max_speed_body: float = 0.0  # largest speed of the fluid that is not spray (SPRAY_NEIGHBOURS)
     behind_walls: np.ndarray | None = None  # (n_fluid,) fluid that came round a wall's end onto it
+    # the safety nets of the step: how often each acted
+    n_released: int = 0  # fluid held at p = 0 by the tension release (isph.tension)
+    n_collided: int = 0  # fluid whose approach to a close neighbour was damped (isph.collisions)
+    shift_max: float = 0.0  # largest particle shift, in dx (isph.shifting; 0 without shifting)
+    shift_mean: float = 0.0  # mean particle shift, in dx
 
 
 def step(ps: ParticleSet, model: Model, dt: float, timer: StageTimer, tau: float | None = None) -> StepReport:
@@ -248,14 +253,17 @@ def step(ps: ParticleSet, model: Model, dt: float, timer: StageTimer, tau: float
             u_new = u_star[:nf] - (dt / model.rho0) * grad_p
         else:  # a shortened step: the full step's accelerations, over dt
             u_new = u_n + (dt / dt_p) * (u_star[:nf] - u_n) - (dt / model.rho0) * grad_p
+        n_collided = 0
         if model.collisions:
-            collide(st_p, u_new, nf, model.dx, model.collision_distance, model.restitution,
-                    dirichlet[:nf] | released, model.collision_interior_distance)
+            n_collided = collide(st_p, u_new, nf, model.dx, model.collision_distance, model.restitution,
+                                 dirichlet[:nf] | released, model.collision_interior_distance)
         ps.x[:nf] += 0.5 * (u_n + u_new) * dt
         ps.u[:nf] = u_new
+        shift_max = shift_mean = 0.0
         if model.shifting:
-            shift_particles(st, ps.x, ps.u, surface.flags, grad, dt, model.dx, model.shifting_coefficient,
-                            model.max_shift, model.shifting_speed, model.shifting_velocity_correction)
+            shift_max, shift_mean = shift_particles(st, ps.x, ps.u, surface.flags, grad, dt, model.dx,
+                                                    model.shifting_coefficient, model.max_shift,
+                                                    model.shifting_speed, model.shifting_velocity_correction)
         n_guarded, behind = keep_off_walls(st, ps, model.dx, model.wall_clearance * model.dx)
         ps.p[:] = p
         ps.rho[:nf] = rho_star
@@ -269,4 +277,5 @@ def step(ps: ParticleSet, model: Model, dt: float, timer: StageTimer, tau: float
     body = np.diff(st.neighbours.offsets[:nf + 1]) > SPRAY_NEIGHBOURS  # the count includes the particle itself
     speed_body = float(speeds[body].max()) if body.any() else 0.0
     return StepReport(report, int(np.count_nonzero(surface.flags)), grad.n_fallback, n_guarded, speed, n_solves,
-                      n_iterations, speed_body, behind)
+                      n_iterations, speed_body, behind, int(np.count_nonzero(released)), n_collided, shift_max,
+                      shift_mean)
