@@ -246,3 +246,13 @@ def test_two_studies_cannot_share_a_directory(tmp_path):
     with DirectoryLock(tmp_path, "study"):
         with pytest.raises(RunDirectoryError, match="in use by another isph study"):
             DirectoryLock(tmp_path, "study")
+
+
+def test_isph_plot_skips_a_frame_deleted_after_the_run(tmp_path):
+    out = tmp_path / "run"
+    run_case(_tiny("output.snapshot_interval=0.005"), out, progress=False)
+    frames = sorted((out / "snapshots").glob("frame_*.vtu"))
+    frames[1].unlink()
+    proc = subprocess.run(_argv("plot", str(out)), capture_output=True, text=True)
+    assert proc.returncode == 0, proc.stderr
+    assert "warning: 1 snapshot(s) listed in" in proc.stderr and frames[1].name in proc.stderr

@@ -395,6 +395,7 @@ def _cmd_plot(args) -> int:
             raise UserError(f"{run_dir} is not a run directory (no probes.csv and snapshots.pvd)")
     from .rundir import record_plots
 
+    _show_warnings()
     for run_dir in args.run_dirs:
         paths = plot_run(run_dir)
         record_plots(run_dir, paths)

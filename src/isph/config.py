@@ -657,12 +657,11 @@ def case_from_dict(data: dict, source: str = "case") -> Case:
     """Build and check a :class:`Case`; raise :class:`CaseError` listing every problem."""
     errors: list[str] = []
     case = _build(Case, data, "", errors)
-    if case is not None:
-        try:
-            _validate(case, errors)
-        except (TypeError, AttributeError, IndexError):
-            if not errors:  # pragma: no cover - a bug, not a user mistake
-                raise  # otherwise: values already reported as wrong stopped a cross-check
+    # the cross-checks run when every value is valid - a key typo (an unknown key) does not hide them;
+    # a wrong value would only repeat itself in them (t_end = -1: "dt is longer than t_end")
+    only_unknown = all("unknown key" in e for e in errors)
+    if case is not None and only_unknown:
+        _validate(case, errors)
     if errors:
         only_unknown = all("unknown key" in e for e in errors)
         raise CaseError([f"{source}: {e}" for e in errors], case if only_unknown else None)

@@ -287,5 +287,14 @@ def read_pvd(run_dir: Path) -> list[tuple[float, Path]]:
     """(time, .vtu path) of every frame listed in ``run_dir/snapshots.pvd``."""
     import xml.etree.ElementTree as ET
 
+    import warnings
+
+    from .errors import RunWarning
+
     pvd = Path(run_dir) / "snapshots.pvd"
-    return [(float(d.get("timestep")), pvd.parent / d.get("file")) for d in ET.parse(pvd).getroot().iter("DataSet")]
+    frames = [(float(d.get("timestep")), pvd.parent / d.get("file")) for d in ET.parse(pvd).getroot().iter("DataSet")]
+    missing = [f for _, f in frames if not f.is_file()]
+    if missing:  # deleted by hand: the others are still good
+        warnings.warn(RunWarning(f"{len(missing)} snapshot(s) listed in {pvd} are missing ({missing[0].name}"
+                                 f"{', ...' if len(missing) > 1 else ''}); they are left out"), stacklevel=2)
+    return [(t, f) for t, f in frames if f.is_file()]

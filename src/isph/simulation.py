@@ -245,7 +245,7 @@ def _run_in(rd: RunDirectory, case: Case, out_dir: Path, progress: bool, resume:
                                   "--overwrite`")
         model.pressure.restore(solver_state)
         try:
-            writer = ProbeWriter(out_dir / "probes.csv", probes.names, keep_rows=state.probe_rows)
+            writer = ProbeWriter(out_dir / "probes.csv", probes.names, keep_rows=state.probe_rows, case=case)
         except ValueError as exc:
             raise CheckpointError(str(exc)) from None
         missing = [f for _, f in state.snapshots if not (out_dir / f).is_file()]
@@ -266,7 +266,7 @@ def _run_in(rd: RunDirectory, case: Case, out_dir: Path, progress: bool, resume:
         speed = float(np.sqrt((ps.u[:ps.n_fluid] ** 2).sum(axis=1)).max()) if ps.n_fluid else 0.0
         state = RunState(speed=speed, speed_body=speed, probe_next=case.output.probe_interval,
                          snapshot_next=case.output.snapshot_interval)
-        writer = ProbeWriter(out_dir / "probes.csv", probes.names)
+        writer = ProbeWriter(out_dir / "probes.csv", probes.names, case=case)
         snapshots = SnapshotSeries(out_dir, recorder=rd)
         with timer("io"):
             writer.write(0.0, probes.sample(ps))
@@ -371,7 +371,7 @@ def _run_in(rd: RunDirectory, case: Case, out_dir: Path, progress: bool, resume:
         message = failed.message(*failed_at)
         with timer("io"):
             rd.record("failed_state.vtu")
-            write_vtu(out_dir / "failed_state.vtu", ps)  # the state the check failed on
+            write_vtu(out_dir / "failed_state.vtu", ps, failed_at[1])  # the state the check failed on
             if bad_state:  # the final snapshot is the last good state
                 ps.x[:], ps.u[:], ps.p[:] = before
     wall = wall_before + (time.perf_counter() - wall0)

@@ -170,18 +170,23 @@ def _checks_markdown(checks: list[ReportCheck]) -> str:
 
 def report_probes(study, cases: dict[str, Case], out_dir: Path) -> Report:
     """Every probe of every run over time, one figure per probe."""
-    from .plots import plot_probe_overlay
+    from .plots import plot_probe_overlay, probe_units
 
     rep = Report()
     runs = list(_runs(study, cases, out_dir))
     names = list(dict.fromkeys(p.name for _, c, _, _ in runs for p in c.probes))
+    units = {}
+    for _, _, run_dir, _ in runs:
+        for name, unit in probe_units(run_dir).items():
+            units.setdefault(name, unit)
     for name in names:
         series = []
         for run, case, run_dir, _ in runs:
             s = _probe(run_dir, name)
             if s is not None:
                 series.append((run.run_id, case.solver.scheme, s[0], s[1]))
-        rep.figures.append(plot_probe_overlay(series, name, Path(out_dir) / f"probe_{name}.png"))
+        rep.figures.append(plot_probe_overlay(series, name, Path(out_dir) / f"probe_{name}.png",
+                                              unit=units.get(name, "")))
     return rep
 
 

@@ -292,7 +292,7 @@ def plot_runup_snapshots(entries, t: float, path: Path) -> Path:
         near = fx[:, 0] > 8.0
         wall = (kind != 0) & (pts[:, 0] > 8.0)
         ax.scatter(pts[wall, 0], pts[wall, 1], s=0.6, c="0.6")
-        sc = ax.scatter(fx[near, 0], fx[near, 1], s=1.2, c=fp[near] / 1000.0, cmap="jet", vmin=0.0, vmax=5.0)
+        sc = ax.scatter(fx[near, 0], fx[near, 1], s=1.2, c=fp[near] / 1000.0, cmap="viridis", vmin=0.0, vmax=5.0)
         ax.set_title(f"{m['angle']:g} deg wall, t = {got:.3f} s", fontsize=9)
         ax.set_aspect("equal")
         ax.set_xlim(8.0, 10.8)
