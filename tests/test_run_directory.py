@@ -256,3 +256,38 @@ def test_isph_plot_skips_a_frame_deleted_after_the_run(tmp_path):
     proc = subprocess.run(_argv("plot", str(out)), capture_output=True, text=True)
     assert proc.returncode == 0, proc.stderr
     assert "warning: 1 snapshot(s) listed in" in proc.stderr and frames[1].name in proc.stderr
+
+
+def test_a_run_killed_before_it_wrote_anything_does_not_block_the_directory(tmp_path):
+    out = tmp_path / "run"
+    with RunDirectory(out) as rd:  # what a kill right after the manifest leaves
+        rd.start("still_tank", {})
+        rd.record("case.toml", "probes.csv")
+    assert run_case(_tiny(), out, progress=False)["status"] == "completed"
+
+
+def test_a_restart_from_t0_on_resume_keeps_the_case_file_throughout(tmp_path, monkeypatch):
+    """--resume of a run killed before its first checkpoint starts again from t = 0 without ever
+    deleting case.toml (a kill during the restart must leave a resumable directory)."""
+    out = tmp_path / "run"
+    case = _tiny()
+
+    def stop(state):
+        raise RuntimeError("killed")
+
+    with pytest.raises(RuntimeError):
+        run_case(case, out, progress=False, observer=stop)
+    assert not (out / "checkpoint.npz").exists() and (out / "case.toml").exists()
+    from isph import rundir
+
+    real = rundir.RunDirectory._delete_files
+    seen = []
+
+    def watch(self, names):
+        seen.append(sorted(names))
+        real(self, names)
+        assert (out / "case.toml").exists()
+
+    monkeypatch.setattr(rundir.RunDirectory, "_delete_files", watch)
+    assert run_case(case, out, progress=False, resume=True)["status"] == "completed"
+    assert seen and "case.toml" not in seen[0] and "probes.csv" in seen[0]

@@ -182,16 +182,23 @@ class RunDirectory:
             return "unfinished"
         return status if status in ("completed", "failed") else "unfinished"
 
-    def start(self, case_name: str, data: dict[str, str], overwrite: bool = False) -> None:
+    def start(self, case_name: str, data: dict[str, str], overwrite: bool = False,
+              keep: tuple[str, ...] = ()) -> None:
         """Prepare the directory for a new run of ``case_name``: refuse (RunDirectoryError) if it holds
         a run and ``overwrite`` is not set, or holds outputs that no isph run recorded; with
-        ``overwrite``, delete the files the previous run recorded, and only those."""
+        ``overwrite``, delete the files the previous run recorded (but ``keep``), and only those.
+
+        The new manifest lists the old run's files until they are gone, so a kill in the middle of
+        the deletion leaves a directory whose every output is still on record."""
         present = self.existing_outputs()
+        old: list[str] = []
         if self.manifest is None:
             if present:
                 raise RunDirectoryError(
                     f"{self.path} already holds {self._listing(present)}, which no isph run recorded (no "
                     f"{MANIFEST_NAME}); isph will not overwrite them: choose an empty or new directory for --out")
+        elif not any((self.path / f).exists() for f in self.manifest.get("files", [])):
+            old = []  # a run killed before it wrote anything: nothing to replace
         else:
             status = self.status()
             if not overwrite:
@@ -204,10 +211,14 @@ class RunDirectory:
             if foreign:  # checked before anything is deleted
                 raise RunDirectoryError(f"{self.path} holds {self._listing(foreign)}, which the previous run did not "
                                         "record; isph will not delete them: move them or choose another --out")
-            self._delete_recorded()
+            old = list(self.manifest.get("files", []))
         self.manifest = {"writer": f"isph {__version__}", "case": case_name, "started": _now(), "status": "running",
-                         "data_files": data, "files": []}
+                         "data_files": data, "files": old}
         self._write_manifest()
+        if old:
+            self._delete_files([f for f in old if f not in keep])
+            self.manifest["files"] = [f for f in old if (self.path / f).exists()]
+            self._write_manifest()
 
     def adopt(self, case_name: str, data: dict[str, str]) -> None:
         """A resumed run's manifest: kept as it is, or - for a directory written before manifests
@@ -220,12 +231,14 @@ class RunDirectory:
                          "data_files": data, "files": files}
         self._write_manifest()
 
-    def _delete_recorded(self) -> None:
-        for rel in self.manifest.get("files", []):
-            target = (self.path / rel)
+    def _delete_files(self, names: list[str]) -> None:
+        """Delete the listed files (relative names inside the directory) and the figures `isph plot`
+        listed; remove the snapshots/ and plots/ folders if nothing else is left in them."""
+        root = self.path.resolve()
+        for rel in names:
+            target = self.path / rel
             try:
-                if target.resolve().parent != self.path.resolve() and \
-                        self.path.resolve() not in target.resolve().parents:
+                if root not in target.resolve().parents:
                     continue  # never outside the directory
                 if target.is_file() or target.is_symlink():
                     target.unlink()
@@ -233,10 +246,10 @@ class RunDirectory:
                 pass
         plots = self.path / PLOTS_MANIFEST
         try:
-            names = json.loads(plots.read_text())
+            figures = json.loads(plots.read_text())
         except (OSError, ValueError):
-            names = []
-        for name in names if isinstance(names, list) else []:
+            figures = []
+        for name in figures if isinstance(figures, list) else []:
             if isinstance(name, str) and "/" not in name and name not in ("", ".", ".."):
                 (self.path / "plots" / name).unlink(missing_ok=True)
         plots.unlink(missing_ok=True)
@@ -245,8 +258,6 @@ class RunDirectory:
                 (self.path / folder).rmdir()  # only if the run's files were all it held
             except OSError:
                 pass
-        self.manifest_path.unlink(missing_ok=True)
-        self.manifest = None
 
     def recorded(self) -> set[str]:
         return set(self.manifest.get("files", [])) if self.manifest else set()

@@ -257,7 +257,7 @@ def _run_in(rd: RunDirectory, case: Case, out_dir: Path, progress: bool, resume:
         snapshots = SnapshotSeries(out_dir, entries=state.snapshots, recorder=rd)
         rd.set_status("running")
     else:  # a new run; or a resumed one killed before its first checkpoint, started again from t = 0
-        rd.start(case.name, data, overwrite or resume)
+        rd.start(case.name, data, overwrite or resume, keep=("case.toml",) if resume else ())
         rd.record("case.toml", "probes.csv", "probes.json", "snapshots.pvd")
         tmp = out_dir / "case.toml.tmp"  # atomic: a kill never leaves half a case to resume
         tmp.write_text(case_text)
