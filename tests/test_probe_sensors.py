@@ -101,8 +101,6 @@ def test_a_dry_sensor_reads_zero_on_a_bed_too():
 @pytest.mark.parametrize("probe, message", [
     ({"position": [0.01, 0.2]}, r"probes\[0\]\.position: probe 'P' at \(0\.01, 0\.2\) is 0\.01 m from the nearest "
                                 r"wall line"),
-    ({"position": [0.0, 0.2], "size": 0.005}, r"probes\[0\]\.size: probe 'P' is 0\.005 m across, less than the "
-                                              r"particle spacing dx = 0\.01"),
     ({"position": [0.0, 0.01], "size": 0.03}, r"probes\[0\]\.size: the face of probe 'P' .* runs past the end of the "
                                               r"segment"),
     ({"position": [0.5, 0.3], "wall": "tank"}, r"probes\[0\]\.position: probe 'P' .* from the nearest wall line"),
@@ -111,6 +109,15 @@ def test_sensors_that_cannot_be_a_wall_face_are_refused(probe, message):
     with pytest.raises(CaseError, match=message) as info:
         _tank([{"name": "P", "kind": "pressure"} | probe])
     assert len(info.value.problems) == 1 and "\n" not in info.value.problems[0]
+
+
+def test_a_face_shorter_than_dx_reads_the_interpolated_line_pressure():
+    """The 8.4 mm sensors of the converged Zhou references at dx = 10 mm: a face between two wall
+    particles, off the lattice, reads the hydrostatic pressure at its centre."""
+    _, _, values = _read(_tank([{"name": "P", "kind": "pressure", "position": [0.0, 0.006], "size": 0.0084},
+                                {"name": "Q", "kind": "pressure", "position": [0.0, 0.2137], "size": 0.001}]))
+    assert values["P"] == pytest.approx(RHO_G * (0.5 - 0.006), abs=1e-6)
+    assert values["Q"] == pytest.approx(RHO_G * (0.5 - 0.2137), abs=1e-6)
 
 
 def test_a_sensor_half_a_spacing_off_its_line_is_accepted_and_reads_the_line():

@@ -274,9 +274,10 @@ class Probe:
                          "`wall` and `height`)")
     height: float = _f(None, "float?", "m", "pressure: sensor centre on the last segment of wall `wall`, this "
                        "high above that segment's first vertex")
-    size: float = _f(None, "float?", "m", "pressure: length of the sensor face along its wall segment, at least dx "
-                     "(default 2 dx); the reading is the mean over the face of the wall-line pressure, interpolated "
-                     "linearly between the wall particles of that segment", lo=0.0, lo_open=True)
+    size: float = _f(None, "float?", "m", "pressure: length of the sensor face along its wall segment (default "
+                     "2 dx; shorter than dx is allowed); the reading is the mean over the face of the wall-line "
+                     "pressure, interpolated linearly between the wall particles of that segment", lo=0.0,
+                     lo_open=True)
     x: float = _f(None, "float?", "m", "wave_gauge / column_height: gauge abscissa; surge_front: origin (default: "
                   "the initial fluid's trailing edge, its smallest x - dx/2 for direction +1, its largest x + dx/2 "
                   "for -1: the back wall of a dam break)")
@@ -564,12 +565,11 @@ def _validate_probe_name(name: str | None, key: str, errors: list[str]) -> None:
 
 
 def _validate_sensor(pr: "Probe", key: str, walls: tuple, dx: float, errors: list[str]) -> None:
-    """A pressure sensor's face lies on one wall segment: its centre within dx/2 of a wall line, its
-    size at least dx and the face (size along the segment) within the segment's ends."""
+    """A pressure sensor's face lies on one wall segment: its centre within dx/2 of a wall line and
+    the face (size along the segment) within the segment's ends. A face shorter than dx is allowed:
+    the wall-line pressure is interpolated between the segment's wall particles, so its mean over
+    a short face is defined (the 8.4 mm sensors of the converged Zhou references at dx = 10 mm)."""
     who = f"probe {pr.name!r}"
-    if pr.size is not None and pr.size < dx * (1.0 - 1e-9):
-        errors.append(f"{key}.size: {who} is {pr.size:g} m across, less than the particle spacing dx = {dx:g} m "
-                      "(a sensor face spans at least one wall particle)")
     lines = {}
     for w in walls:
         if w is None or w.points is None or len(w.points) < 2:
