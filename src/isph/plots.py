@@ -210,7 +210,8 @@ def plot_impact_histories(histories, ref: dict, path: Path) -> Path:
     import numpy as np
 
     from .reference import buchner_pressure
-    from .study_reports import SMOOTHING, smooth
+    from .analysis.signals import smooth
+    from .study_reports import SMOOTHING
 
     schemes = list(dict.fromkeys(m.scheme for m, _, _ in histories))
     fig, axes = plt.subplots(len(schemes), 1, figsize=(9, 2.9 * len(schemes)), sharex=True, squeeze=False)
@@ -245,6 +246,48 @@ def plot_impact_errors(metrics, orders: dict, path: Path) -> Path:
     ax.set_ylabel("relative L2 error of p / (rho g H), 2 <= t* <= 7")
     ax.grid(True, which="both", alpha=0.3)
     ax.legend(fontsize=8)
+    return _save(fig, path)
+
+
+def plot_zhou_2d_errors(per_run, slopes: dict, path: Path) -> Path:
+    """The paper's Fig. 9 against the converged 2-D solution: the RMS over P1-P4 of the relative L2
+    error against De Courcy et al. (2024), against the particle number N, per scheme."""
+    fig, ax = plt.subplots(figsize=(6.5, 4.5))
+    for scheme in dict.fromkeys(r[1] for r in per_run):
+        rs = sorted((r for r in per_run if r[1] == scheme), key=lambda r: r[4])
+        ax.loglog([r[4] for r in rs], [r[6] for r in rs], label=f"{scheme} (slope {slopes[scheme]:.2f})",
+                  **_STYLE.get(scheme, {}))
+    ax.set_xlabel("fluid particles N")
+    ax.set_ylabel("relative L2 error against De Courcy, P1-P4, 2.5 <= t* <= 5.5")
+    ax.grid(True, which="both", alpha=0.3)
+    ax.legend(fontsize=8)
+    return _save(fig, path)
+
+
+def plot_zhou_2d_histories(runs: dict, refs: dict, path: Path) -> Path:
+    """p* against t* at the four sensors P1-P4: the converged 2-D references and each scheme's
+    finest run (``runs``: scheme -> (scheme, dx, {sensor: (t*, p*)}))."""
+    from .analysis.signals import smooth
+
+    sensors = ("P1", "P2", "P3", "P4")
+    fig, axes = plt.subplots(2, 2, figsize=(12, 7), sharex=True)
+    labels = {"decourcy": "De Courcy et al. 2024 (H/dx 400)", "trixi_wcsph": "TrixiParticles WCSPH (H/dx 400)",
+              "trixi_edac": "TrixiParticles EDAC (H/dx 400)"}
+    for ax, sensor in zip(axes.flat, sensors):
+        for src, style in zip(refs, ({"color": "k", "lw": 2.0}, {"color": "0.5", "ls": "--"},
+                                     {"color": "0.5", "ls": ":"})):
+            t, p = refs[src][sensor]
+            ax.plot(t, p, label=labels.get(src, src), **style)
+        for scheme, (_, dx, series) in runs.items():
+            t, p = smooth(*series[sensor], 0.1)
+            ax.plot(t, p, label=f"isph {scheme}, dx = {dx:g} m", **_STYLE.get(scheme, {}))
+        ax.set_xlim(2.0, 7.0)
+        ax.set_title(sensor, fontsize=10)
+        ax.set_ylabel("p / (rho g H)")
+        ax.grid(True, alpha=0.3)
+    for ax in axes[1]:
+        ax.set_xlabel("t sqrt(g/H)")
+    axes[0, 0].legend(fontsize=7)
     return _save(fig, path)
 
 
@@ -293,7 +336,8 @@ def plot_height_series(entries, slope: float, paper_peaks: dict, out_dir: Path) 
     peak pressure against H/L with the paper's values and a line through the origin."""
     import numpy as np
 
-    from .study_reports import SMOOTHING, smooth
+    from .analysis.signals import smooth
+    from .study_reports import SMOOTHING
 
     ratios = sorted({e["ratio"] for e in entries})
     fig, axes = plt.subplots(len(ratios), 1, figsize=(8, 2.8 * len(ratios)), squeeze=False)

@@ -9,6 +9,10 @@ L is the initial column width; the experiment's column was 2L high, like the bui
 * Zhou, De Kat & Buchner (1999), as plotted in Buchner (2002): the impact pressure p / (rho g H)
   against t sqrt(g / H), H = 0.6 m, at the sensor centred 0.160 m up the downstream wall (two
   independent digitisations of the same curve).
+* Converged 2-D *simulations* of the same dam break (not measurements) at four 8.4 mm sensors
+  P1-P4 on the downstream wall (centres 6, 30, 60 and 160 mm up): De Courcy et al. (2024),
+  incompressible delta-SPH at H/dx = 400, digitised; and TrixiParticles.jl's own H/dx = 400 runs
+  (weakly compressible SPH and EDAC). A 2-D model converges to these, not to the tank.
 """
 
 from __future__ import annotations
@@ -54,5 +58,34 @@ def buchner_pressure(digitisation: str = "trixi", sensor: str = "P1") -> tuple[n
         _, d = read_table("zhou_1999_buchner_pressure_pysph.csv")
     else:
         raise ValueError(f"no {digitisation!r} digitisation of sensor {sensor!r}")
+    order = np.argsort(d[:, 0], kind="stable")
+    return d[order, 0], d[order, 1]
+
+
+#: the converged 2-D references of the Zhou dam break: name -> (file, scheme column value or None)
+ZHOU_2D_REFERENCES = {"decourcy": ("zhou_1999_2d_reference_decourcy_2024.csv", None),
+                      "trixi_wcsph": ("zhou_1999_2d_reference_trixiparticles_h400.csv", "wcsph"),
+                      "trixi_edac": ("zhou_1999_2d_reference_trixiparticles_h400.csv", "edac")}
+#: the four sensors of the converged references: name -> (bottom, top) on the downstream wall (m)
+ZHOU_2D_SENSORS = {"P1": (0.0018, 0.0102), "P2": (0.0258, 0.0342), "P3": (0.0558, 0.0642), "P4": (0.1558, 0.1642)}
+
+
+def zhou_2d_reference(source: str = "decourcy", sensor: str = "P4") -> tuple[np.ndarray, np.ndarray]:
+    """(t sqrt(g/H), p / (rho g H)) of a converged 2-D solution of the Zhou dam break at one of the
+    four 8.4 mm sensors P1-P4 (``ZHOU_2D_SENSORS``), sorted in time. ``source``: ``decourcy`` (De
+    Courcy et al. 2024, digitised), ``trixi_wcsph`` or ``trixi_edac`` (TrixiParticles.jl, H/dx = 400)."""
+    try:
+        name, scheme = ZHOU_2D_REFERENCES[source]
+    except KeyError:
+        raise ValueError(f"unknown 2-D reference {source!r}; expected one of {', '.join(ZHOU_2D_REFERENCES)}") \
+            from None
+    if sensor not in ZHOU_2D_SENSORS:
+        raise ValueError(f"unknown sensor {sensor!r}; expected one of {', '.join(ZHOU_2D_SENSORS)}")
+    text = resources.files("isph").joinpath("data", name).read_text()
+    rows = [ln.split(",") for ln in text.splitlines() if ln.strip() and not ln.startswith("#")][1:]
+    if scheme is None:  # sensor, y_bottom, y_top, t*, p*
+        d = np.array([[float(r[3]), float(r[4])] for r in rows if r[0] == sensor])
+    else:  # scheme, sensor, t*, p*
+        d = np.array([[float(r[2]), float(r[3])] for r in rows if r[0] == scheme and r[1] == sensor])
     order = np.argsort(d[:, 0], kind="stable")
     return d[order, 0], d[order, 1]

@@ -23,6 +23,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .analysis.signals import first_crossing, relative_l2, smooth  # noqa: F401 (the report's definitions)
 from .config import Case
 
 #: width of the moving average applied before rise, peak and error, in non-dimensional time
@@ -58,44 +59,6 @@ class Report:
 
 
 # ------------------------------------------------------------------------------------------ helpers
-
-
-def smooth(t: np.ndarray, v: np.ndarray, width: float) -> tuple[np.ndarray, np.ndarray]:
-    """The centred moving average of ``width`` (same unit as t) of the piecewise-linear series,
-    (1/w) * integral of v over [t - w/2, t + w/2] (shrunk at the ends), on a uniform grid of
-    width/10. NaN samples (a dry sensor) count as zero."""
-    t = np.asarray(t, dtype=float)
-    v = np.nan_to_num(np.asarray(v, dtype=float), nan=0.0)
-    if len(t) < 2 or width <= 0:
-        return t, v
-    cumulative = np.concatenate([[0.0], np.cumsum(0.5 * (v[1:] + v[:-1]) * np.diff(t))])
-    grid = np.arange(t[0], t[-1] + 0.05 * width, 0.1 * width)
-    grid = grid[grid <= t[-1]]
-    lo = np.maximum(grid - 0.5 * width, t[0])
-    hi = np.minimum(grid + 0.5 * width, t[-1])
-    return grid, (np.interp(hi, t, cumulative) - np.interp(lo, t, cumulative)) / (hi - lo)
-
-
-def first_crossing(t: np.ndarray, v: np.ndarray, level: float) -> float:
-    """The first time ``v`` reaches ``level`` (linear interpolation); NaN if it never does."""
-    above = np.flatnonzero(v >= level)
-    if not len(above):
-        return math.nan
-    i = above[0]
-    if i == 0:
-        return float(t[0])
-    return float(t[i - 1] + (level - v[i - 1]) * (t[i] - t[i - 1]) / (v[i] - v[i - 1]))
-
-
-def relative_l2(t_sim, v_sim, t_ref, v_ref, window) -> float:
-    """sqrt(sum (v_sim - v_ref)^2 / sum v_ref^2) at the reference points inside ``window`` and
-    inside the simulated time range."""
-    t_ref, v_ref = np.asarray(t_ref), np.asarray(v_ref)
-    keep = (t_ref >= window[0]) & (t_ref <= window[1]) & (t_ref <= t_sim[-1])
-    if not keep.any():
-        return math.nan
-    diff = np.interp(t_ref[keep], t_sim, v_sim) - v_ref[keep]
-    return float(np.sqrt((diff ** 2).sum() / (v_ref[keep] ** 2).sum()))
 
 
 def _probe(run_dir: Path, name: str):
@@ -235,6 +198,117 @@ def _impact_row(m: ImpactMetrics, ref: dict) -> list:
             _fmt(m.peak, ".2f"), _fmt(m.t_end, ".2f"), _fmt(m.wall_seconds, ".0f")]
 
 
+#: the converged references the 2-D comparison reads (isph.reference.zhou_2d_reference); the first leads
+ZHOU_2D_SOURCES = ("decourcy", "trixi_wcsph", "trixi_edac")
+#: the done-when of the 2-D comparison: within 10% of the De Courcy means, rise within 0.2, at H/dx >= 60
+ZHOU_2D_MEAN_TOLERANCE = 0.10
+ZHOU_2D_RISE_TOLERANCE = 0.2
+ZHOU_2D_MIN_H_OVER_DX = 60.0
+CONSISTENT_SCHEMES = ("sfdi", "mls", "c1ki")
+
+
+def report_zhou_2d(runs: list, cases: dict[str, Case], out_dir: Path, rep: Report) -> str:
+    """The four sensors P1-P4 of every run against the converged 2-D references (isph.analysis.zhou):
+    a table per run and sensor, the references' own numbers, the error against N per scheme (the
+    paper's Fig. 9 redone against the converged solution), the checks; returns the markdown."""
+    from .analysis import fit_order
+    from .analysis.zhou import SENSORS, combined_error, reference_metrics, sensor_metrics
+    from .plots import plot_zhou_2d_errors, plot_zhou_2d_histories
+    from .reference import zhou_2d_reference
+
+    refs = {src: {s: zhou_2d_reference(src, s) for s in SENSORS} for src in ZHOU_2D_SOURCES}
+    own = {src: {s: reference_metrics(*refs[src][s], s) for s in SENSORS} for src in ZHOU_2D_SOURCES}
+    dc = own["decourcy"]
+    rows, per_run, series = [], [], {}
+    for run, case, run_dir, summary in runs:
+        got = {s: _normalised(case, run_dir, s, "height") for s in SENSORS}
+        if any(v is None for v in got.values()):
+            continue  # a run made before the case had the four sensors
+        h_over_dx = _units_length(case) / case.resolution.dx
+        metrics = [sensor_metrics(*got[s], *refs["decourcy"][s], s) for s in SENSORS]
+        others = {src: [sensor_metrics(*got[s], *refs[src][s], s).error for s in SENSORS]
+                  for src in ZHOU_2D_SOURCES[1:]}
+        per_run.append((run.run_id, case.solver.scheme, case.resolution.dx, h_over_dx,
+                        int(summary.get("n_fluid", 0)), metrics, combined_error(metrics)))
+        series[run.run_id] = (case.solver.scheme, case.resolution.dx, got)
+        for k, m in enumerate(metrics):
+            r = dc[m.sensor]
+            rows.append([run.run_id, case.solver.scheme, f"{case.resolution.dx:g}", f"{h_over_dx:.0f}", m.sensor,
+                         _fmt(m.mean_35), _fmt(100 * (m.mean_35 / r.mean_35 - 1), "+.1f") + "%", _fmt(m.mean_46),
+                         _fmt(100 * (m.mean_46 / r.mean_46 - 1), "+.1f") + "%", _fmt(m.rise, ".2f"),
+                         _fmt(m.rise - r.rise, "+.2f"), _fmt(m.error), _fmt(others["trixi_wcsph"][k]),
+                         _fmt(others["trixi_edac"][k])])
+    if not per_run:
+        return ""
+    header = ["run", "scheme", "dx (m)", "H/dx", "sensor", "mean 3-5", "vs De Courcy", "mean 4-6", "vs De Courcy",
+              "rise t*", "rise - De Courcy", "L2 vs De Courcy", "L2 vs Trixi WCSPH", "L2 vs Trixi EDAC"]
+    rep.tables.append(_write_csv(Path(out_dir) / "zhou_2d_sensors.csv", header, rows))
+    ref_rows = [[src, s, _fmt(own[src][s].mean_35), _fmt(own[src][s].mean_46), _fmt(own[src][s].rise, ".2f")]
+                for src in ZHOU_2D_SOURCES for s in SENSORS]
+    schemes = list(dict.fromkeys(r[1] for r in per_run))
+    slopes = {sc: fit_order([r[4] for r in per_run if r[1] == sc], [r[6] for r in per_run if r[1] == sc])
+              for sc in schemes}
+    err_rows = [[sc, _fmt(slopes[sc], ".2f")] + [f"{r[6]:.3f} (N = {r[4]})" for r in
+                                                 sorted((r for r in per_run if r[1] == sc), key=lambda r: r[4])]
+                for sc in schemes]
+    rep.figures.append(plot_zhou_2d_errors(per_run, slopes, Path(out_dir) / "zhou_2d_error.png"))
+    finest = {}
+    for r in per_run:
+        if r[3] >= ZHOU_2D_MIN_H_OVER_DX - 1e-9 and (r[1] not in finest or r[2] < finest[r[1]][2]):
+            finest[r[1]] = r
+    rep.figures.append(plot_zhou_2d_histories({sc: series[r[0]] for sc, r in finest.items()}, refs,
+                                              Path(out_dir) / "zhou_2d_history.png"))
+    for sc in CONSISTENT_SCHEMES:
+        if sc in finest:
+            run_id, _, dx, hdx, _, metrics, _ = finest[sc]
+            dev = max(max(abs(m.mean_35 / dc[m.sensor].mean_35 - 1), abs(m.mean_46 / dc[m.sensor].mean_46 - 1))
+                      for m in metrics)
+            worst = max(metrics, key=lambda m: max(abs(m.mean_35 / dc[m.sensor].mean_35 - 1),
+                                                   abs(m.mean_46 / dc[m.sensor].mean_46 - 1)))
+            rep.checks.append(ReportCheck(
+                f"{sc}, H/dx = {hdx:.0f}: P1-P4 means (t* 3-5, 4-6) against De Courcy (largest relative deviation)",
+                dev, ZHOU_2D_MEAN_TOLERANCE, dev <= ZHOU_2D_MEAN_TOLERANCE,
+                f"worst {worst.sensor}: {worst.mean_35:.3f} / {worst.mean_46:.3f} against "
+                f"{dc[worst.sensor].mean_35:.3f} / {dc[worst.sensor].mean_46:.3f}"))
+            drise = max(abs(m.rise - dc[m.sensor].rise) for m in metrics)
+            rep.checks.append(ReportCheck(f"{sc}, H/dx = {hdx:.0f}: rise at P1-P4 against De Courcy (largest "
+                                          "abs(t*_sim - t*_ref))", drise, ZHOU_2D_RISE_TOLERANCE,
+                                          bool(drise <= ZHOU_2D_RISE_TOLERANCE),
+                                          ", ".join(f"{m.sensor} {m.rise:.2f}/{dc[m.sensor].rise:.2f}"
+                                                    for m in metrics)))
+        if sc in slopes and math.isfinite(slopes[sc]):
+            rep.checks.append(ReportCheck(f"{sc}: the error against De Courcy falls with N (fitted slope)",
+                                          slopes[sc], 0.0, slopes[sc] < 0.0,
+                                          ", ".join(_fmt(r[6]) for r in sorted((r for r in per_run if r[1] == sc),
+                                                                               key=lambda r: r[4]))))
+    lowest = min(finest.values(), key=lambda r: r[6] if math.isfinite(r[6]) else math.inf, default=None)
+    verdict = ""
+    if lowest is not None:
+        ranked = sorted(finest.values(), key=lambda r: r[6] if math.isfinite(r[6]) else math.inf)
+        verdict = (f"At the finest resolution the lowest error against De Courcy is {lowest[1]}'s ("
+                   + ", ".join(f"{r[1]} {r[6]:.3f}" for r in ranked) + "): C1_KI is "
+                   + ("" if lowest[1] == "c1ki" else "not ") + "the lowest.")
+    return (
+        "## Against the converged 2-D references (sensors P1-P4)\n\n"
+        "A 2-D model converges to a 2-D solution, not to the tank, so it is validated first against converged 2-D "
+        "simulations of the same dam break (De Courcy et al. 2024, incompressible delta-SPH, H/dx = 400, digitised; "
+        "TrixiParticles.jl WCSPH and EDAC, H/dx = 400) at their four 8.4 mm sensors on the downstream wall, centred "
+        "6, 30, 60 and 160 mm up. Means over 3 <= t* <= 5 and 4 <= t* <= 6; rise = first t* at which the smoothed "
+        "p* reaches half the reference's 3-5 mean; L2 = relative L2 over 2.5 <= t* <= 5.5.\n\n"
+        "### The references\n\n" + _md_table(["reference", "sensor", "mean 3-5", "mean 4-6", "rise t*"], ref_rows)
+        + "\n\n### Every run\n\n" + _md_table(header, rows)
+        + "\n\n### Error against De Courcy against N (RMS over P1-P4 of the L2; the paper's Fig. 9 redone)\n\n"
+        + _md_table(["scheme", "slope"] + [f"N{i + 1}" for i in range(max((len(r) - 2 for r in err_rows), default=0))],
+                    err_rows) + ("\n\n" + verdict if verdict else "") + "\n")
+
+
+def _units_length(case: Case) -> float:
+    """The column height H of a dam break (m)."""
+    from .validation import column_geometry
+
+    return column_geometry(case)[2]
+
+
 def report_impact_pressure(study, cases: dict[str, Case], out_dir: Path) -> Report:
     """Paper Figs. 7-9 for the Zhou et al. (1999) dam break."""
     from .analysis import fit_order
@@ -265,32 +339,35 @@ def report_impact_pressure(study, cases: dict[str, Case], out_dir: Path) -> Repo
         rep.figures.append(plot_impact_histories(histories, ref, out_dir / "impact_pressure_history.png"))
         rep.figures.append(plot_impact_errors(metrics, orders, out_dir / "impact_pressure_error.png"))
     finest_c1ki = min((m for m in metrics if m.scheme == "c1ki"), key=lambda m: m.dx, default=None)
+    tank_note = ""
     if finest_c1ki is not None:
         run_dir = out_dir / "runs" / finest_c1ki.run_id
         rep.figures.append(plot_snapshot_panels(run_dir, FIG7_TIMES, *_units(cases[finest_c1ki.run_id], "height"),
                                                 out_dir / "impact_pressure_snapshots.png",
                                                 f"{finest_c1ki.run_id}: p / (rho g H)", "t sqrt(g/H)"))
-        drise = finest_c1ki.rise - ref["rise"]
-        rep.checks.append(ReportCheck(f"first-impact rise, c1ki dx = {finest_c1ki.dx:g} (abs(t*_sim - t*_exp))",
-                                      abs(drise), RISE_TOLERANCE, abs(drise) <= RISE_TOLERANCE,
-                                      f"sim {finest_c1ki.rise:.2f}, data {ref['rise']:.2f}"))
-        rel = finest_c1ki.plateau / ref["plateau"] - 1.0
-        rep.checks.append(ReportCheck(f"plateau 3 <= t* <= 5, c1ki dx = {finest_c1ki.dx:g} (relative)",
-                                      abs(rel), PLATEAU_TOLERANCE, abs(rel) <= PLATEAU_TOLERANCE,
-                                      f"sim {finest_c1ki.plateau:.3f}, data {ref['plateau']:.3f}"))
+        # against the measurement: shown, not a check - the 2-D limit is not the tank (report_zhou_2d)
+        tank_note = (f"c1ki at dx = {finest_c1ki.dx:g} against the measurement: rise {finest_c1ki.rise:.2f} "
+                     f"(data {ref['rise']:.2f}, {finest_c1ki.rise - ref['rise']:+.2f}), plateau "
+                     f"{finest_c1ki.plateau:.3f} (data {ref['plateau']:.3f}, "
+                     f"{100 * (finest_c1ki.plateau / ref['plateau'] - 1):+.0f}%); the converged 2-D references read "
+                     "about the same as isph here, not the measurement.")
     order_rows = [[s, _fmt(orders[s], ".2f")] + [_fmt(m.error) for m in sorted(
         (m for m in metrics if m.scheme == s), key=lambda m: m.n_fluid)] for s in schemes]
     low_rows = [_impact_row(m, ref)[:9] for m in low]
-    low_md = ("\n\n### Sensitivity: the same sensor 0.045 m lower (probe P_low, centre 0.115 m; not the experiment's "
-              "position)\n\n" + _md_table(header[:9], low_rows)) if low_rows else ""
-    rep.markdown = (
-        f"## Zhou et al. (1999) impact pressure\n\nData: Buchner (2002) P1, digitised; plateau mean "
+    low_md = ("\n\n### The shifted probe some codes use (P_low: the same 0.09 m sensor 0.045 m lower, centre 0.115 m; "
+              "not the experiment's position), against the same measurement\n\n"
+              + _md_table(header[:9], low_rows)) if low_rows else ""
+    markdown_2d = report_zhou_2d(list(_runs(study, cases, out_dir)), cases, out_dir, rep)
+    rep.markdown = markdown_2d + "\n" + (
+        f"## Against the tank: Buchner's measurement at the experiment's sensor (probe P)\n\nA measurement, "
+        f"not a 2-D solution: every converged 2-D code reads about 40% below it at this sensor (above). "
+        f"Data: Buchner (2002) P1, digitised; plateau mean "
         f"{ref['plateau']:.3f}, rise (half the plateau) at t* = {ref['rise']:.2f}. Error E: relative L2 over "
         f"{ERROR_WINDOW[0]:g} <= t* <= {ERROR_WINDOW[1]:g}; series smoothed over {SMOOTHING:g} in t*.\n\n"
         + _md_table(header, rows) + "\n\n### Error against N (fitted slope of log E against log N)\n\n"
         + _md_table(["scheme", "slope"] + [f"N{i + 1}" for i in range(max((len(r) - 2 for r in order_rows),
                                                                            default=0))], order_rows)
-        + low_md + "\n\n" + _checks_markdown(rep.checks))
+        + ("\n\n" + tank_note if tank_note else "") + low_md + "\n\n" + _checks_markdown(rep.checks))
     return rep
 
 

@@ -27,7 +27,7 @@ WINDOW_K = 3.0
 
 def moving_average(t: np.ndarray, v: np.ndarray, width: float) -> np.ndarray:
     """Centred moving average of ``width`` (s) of a series sampled at times t (NaN counts as 0)."""
-    from ..study_reports import smooth
+    from .signals import smooth
 
     tg, vg = smooth(t, v, width)
     return np.interp(t, tg, vg)
