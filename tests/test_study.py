@@ -186,29 +186,36 @@ def test_impact_metrics_see_a_late_rise_and_a_low_plateau(tmp_path):
     assert m.error > 0.3
 
 
-def _fake_series(tmp_path, peak_of_ratio):
-    """A finished height_series study whose sensors peak at peak_of_ratio(H/L) (in rho g L)."""
-    from isph.study_reports import report_height_series
+def _fake_series(tmp_path, peak_of_ratio, sensor="P", at=1.0):
+    """A finished height_series study whose ``sensor`` peaks at peak_of_ratio(H/L) (in rho g L) at
+    time ``at`` (s), every other sensor at a tenth of it."""
+    from isph.study_reports import HEIGHT_SENSORS, report_height_series
 
     study = study_from_dict({"name": "fake", "report": "height_series", "grid": [
         {"case": f"dam_break_series_hl{k}", "dx": [0.025]} for k in (1, 2, 4)]})
     cases = resolve_cases(study)
+    names = list(HEIGHT_SENSORS)
     for run in study.runs:
         ratio = float(run.case[-1])
         d = tmp_path / "runs" / run.run_id
         d.mkdir(parents=True)
-        ts = np.linspace(0.0, 2.0, 2001)  # s; a smooth bump at t = 1 s
-        p = peak_of_ratio(ratio) * 1000.0 * 9.81 * 0.5 * np.exp(-((ts - 1.0) / 0.1) ** 2)
-        (d / "probes.csv").write_text("t,P\n" + "\n".join(f"{a:.9g},{b:.9g}" for a, b in zip(ts, p)) + "\n")
+        ts = np.linspace(0.0, 2.0, 2001)  # s; a smooth bump at t = at
+        bump = peak_of_ratio(ratio) * 1000.0 * 9.81 * 0.5 * np.exp(-((ts - at) / 0.1) ** 2)
+        cols = [bump if n == sensor else 0.1 * bump for n in names]
+        (d / "probes.csv").write_text("t," + ",".join(names) + "\n" + "\n".join(
+            ",".join(f"{v:.9g}" for v in (a, *row)) for a, *row in zip(ts, *cols)) + "\n")
         (d / "summary.json").write_text(json.dumps({"status": "completed", "n_fluid": 400}))
     return report_height_series(study, cases, tmp_path)
 
 
-def test_height_series_linearity_check_passes_a_line_and_fails_a_parabola(tmp_path):
-    line = _fake_series(tmp_path / "line", lambda r: 0.4 * r)
-    assert line.checks[0].passed and line.checks[0].value < 0.01
-    parabola = _fake_series(tmp_path / "parabola", lambda r: 0.1 * r * r)
-    assert not parabola.checks[0].passed
+def test_height_series_names_the_sensor_that_gives_the_paper_peaks(tmp_path):
+    line = _fake_series(tmp_path / "line", lambda r: 0.4 * r, sensor="R25")
+    assert "Reproduces the paper's 0.4 / 0.8 / 1.6" in line.markdown and "R25 (right wall, 0.25 H)" in line.markdown
+    assert not line.checks  # a statement, not a pass/fail: the paper's sensor position is an assumption
+    parabola = _fake_series(tmp_path / "parabola", lambda r: 0.1 * r * r, sensor="R25")
+    assert "No sensor reproduces" in parabola.markdown
+    start = _fake_series(tmp_path / "start", lambda r: 0.4 * r, sensor="L60", at=0.0)
+    assert "hydrostatic pressure of the column at t = 0" in start.markdown
     assert (tmp_path / "line" / "height_series_peaks.png").is_file()
 
 

@@ -374,48 +374,98 @@ def report_impact_pressure(study, cases: dict[str, Case], out_dir: Path) -> Repo
 # ------------------------------------------------------------------------------------------ H/L series
 
 
-def report_height_series(study, cases: dict[str, Case], out_dir: Path) -> Report:
-    """Paper Fig. 6: p / (rho g L) against t sqrt(g/L) per H/L and N; peak against H/L."""
-    from .plots import plot_height_series
+#: the H/L series' sensors (docs/validation.md): the fixed 0.1 m sensor of the first round, and sensors placed
+#: by H - 0.2, 0.25, 0.3 H up the right wall and 0.6 H up the left
+HEIGHT_SENSORS = {"P": "right wall, 0.1 m (fixed)", "R20": "right wall, 0.2 H", "R25": "right wall, 0.25 H",
+                  "R30": "right wall, 0.3 H", "L60": "left wall, 0.6 H"}
+#: the paper's peaks are matched within this (relative), and a line through 0 within LINEARITY_TOLERANCE
+PAPER_PEAK_TOLERANCE = 0.15
+
+
+def _height_entries(study, cases, out_dir, sensor):
     from .validation import column_geometry
 
-    out_dir = Path(out_dir)
-    rep = Report()
     entries = []
     for run, case, run_dir, summary in _runs(study, cases, out_dir):
-        series = _normalised(case, run_dir, "P", "width")
+        series = _normalised(case, run_dir, sensor, "width")
         if series is None:
             continue
         _, L, H = column_geometry(case)
         ts, ps = series
         tg, pg = smooth(ts, ps, SMOOTHING)
-        entries.append(dict(run=run.run_id, ratio=round(H / L, 6), dx=case.resolution.dx,
+        entries.append(dict(run=run.run_id, sensor=sensor, ratio=round(H / L, 6), dx=case.resolution.dx,
                             n=int(summary.get("n_fluid", 0)), t=ts, p=ps, peak=float(pg.max()),
                             t_peak=float(tg[int(np.argmax(pg))]),
                             wall=float(summary.get("wall_seconds", math.nan))))
-    header = ["run", "H/L", "dx (m)", "N", "peak p/(rho g L)", "at t sqrt(g/L)", "paper", "peak p/(rho g H)", "wall s"]
-    rows = [[e["run"], f"{e['ratio']:g}", f"{e['dx']:.4g}", e["n"], _fmt(e["peak"]), _fmt(e["t_peak"], ".2f"),
-             _fmt(PAPER_PEAKS.get(e["ratio"]), ".1f"), _fmt(e["peak"] / e["ratio"]), _fmt(e["wall"], ".0f")]
-            for e in sorted(entries, key=lambda e: (e["ratio"], e["n"]))]
+    return entries
+
+
+def _linearity(finest: dict) -> tuple[float, float]:
+    """(slope of the least-squares line through 0 of peak against H/L, largest relative deviation from it)."""
+    if len(finest) < 2:
+        return math.nan, math.nan
+    r = np.array(sorted(finest))
+    pk = np.array([finest[k]["peak"] for k in r])
+    slope = float((r * pk).sum() / (r * r).sum())
+    return slope, float(np.abs(pk / (slope * r) - 1.0).max())
+
+
+def report_height_series(study, cases: dict[str, Case], out_dir: Path) -> Report:
+    """Paper Fig. 6: p / (rho g L) against t sqrt(g/L) per H/L and N; peak against H/L, at every
+    sensor of the series; which sensor (if any) gives the paper's 0.4 / 0.8 / 1.6 and a line."""
+    from .plots import plot_height_series
+
+    out_dir = Path(out_dir)
+    rep = Report()
+    header = ["run", "sensor", "H/L", "dx (m)", "N", "peak p/(rho g L)", "at t sqrt(g/L)", "paper",
+              "peak p/(rho g H)", "wall s"]
+    rows, verdicts, summary_rows = [], [], []
+    for sensor, where in HEIGHT_SENSORS.items():
+        entries = _height_entries(study, cases, out_dir, sensor)
+        if not entries:
+            continue
+        rows += [[e["run"], sensor, f"{e['ratio']:g}", f"{e['dx']:.4g}", e["n"], _fmt(e["peak"]),
+                  _fmt(e["t_peak"], ".2f"), _fmt(PAPER_PEAKS.get(e["ratio"]), ".1f"), _fmt(e["peak"] / e["ratio"]),
+                  _fmt(e["wall"], ".0f")] for e in sorted(entries, key=lambda e: (e["ratio"], e["n"]))]
+        finest = {}
+        for e in entries:
+            if e["ratio"] not in finest or e["dx"] < finest[e["ratio"]]["dx"]:
+                finest[e["ratio"]] = e
+        slope, dev = _linearity(finest)
+        paper_dev = max((abs(finest[r]["peak"] / PAPER_PEAKS[r] - 1.0) for r in finest if r in PAPER_PEAKS),
+                        default=math.nan)
+        at_start = all(finest[r]["t_peak"] < 0.2 for r in finest)
+        matches = (math.isfinite(paper_dev) and paper_dev <= PAPER_PEAK_TOLERANCE and math.isfinite(dev)
+                   and dev <= LINEARITY_TOLERANCE and len(finest) == 3)
+        summary_rows.append([sensor, where] + [_fmt(finest[r]["peak"]) if r in finest else "-" for r in (1.0, 2.0, 4.0)]
+                            + [_fmt(100 * paper_dev, ".0f") + "%", _fmt(100 * dev, ".0f") + "%",
+                               "yes" + (" (its peak is the hydrostatic start, t = 0: no impact)" if at_start else "")
+                               if matches else "no"])
+        if matches:
+            verdicts.append((sensor, where, at_start))
+        if sensor == "P":
+            rep.figures.extend(plot_height_series(entries, slope, PAPER_PEAKS, out_dir))
     rep.tables.append(_write_csv(out_dir / "height_series.csv", header, rows))
-    finest = {}
-    for e in entries:
-        if e["ratio"] not in finest or e["dx"] < finest[e["ratio"]]["dx"]:
-            finest[e["ratio"]] = e
-    slope = math.nan
-    if len(finest) >= 2:
-        r = np.array(sorted(finest))
-        pk = np.array([finest[k]["peak"] for k in r])
-        slope = float((r * pk).sum() / (r * r).sum())
-        dev = np.abs(pk / (slope * r) - 1.0)
-        rep.checks.append(ReportCheck("peak pressure linear in H (largest deviation from a line through 0)",
-                                      float(dev.max()), LINEARITY_TOLERANCE, bool(dev.max() <= LINEARITY_TOLERANCE),
-                                      f"slope {slope:.3f} p/(rho g L) per unit H/L; finest resolution of each H/L"))
-    if entries:
-        rep.figures.extend(plot_height_series(entries, slope, PAPER_PEAKS, out_dir))
-    rep.markdown = ("## Dam-break series H/L = 1, 2, 4\n\nPeak: maximum of p / (rho g L) at the right-wall sensor "
-                    f"after a moving average of {SMOOTHING:g} in t sqrt(g/L).\n\n" + _md_table(header, rows)
-                    + "\n\n" + _checks_markdown(rep.checks))
+    impact = [v for v in verdicts if not v[2]]
+    if impact:
+        verdict = ("Reproduces the paper's 0.4 / 0.8 / 1.6 within 15% and a line within 15%: "
+                   + ", ".join(f"{s} ({w})" for s, w, _ in impact) + ". Assumption: the paper's lost sensor was there.")
+    elif verdicts:
+        verdict = ("Only " + ", ".join(f"{s} ({w})" for s, w, _ in verdicts) + " gives the paper's numbers, and "
+                   "there they are the hydrostatic pressure of the column at t = 0 (0.4 H rho g), not an impact: no "
+                   "impact sensor of the series reproduces the paper's 0.4 / 0.8 / 1.6. The paper's sensor (its "
+                   "height and wall were lost with the text) is therefore not identified.")
+    else:
+        verdict = ("No sensor reproduces the paper's 0.4 / 0.8 / 1.6 within 15% and a line within 15%; the paper's "
+                   "sensor (its height and wall were lost with the text) is not identified.")
+    rep.markdown = (
+        "## Dam-break series H/L = 1, 2, 4\n\nPeak: maximum of p / (rho g L) at each sensor after a moving average of "
+        f"{SMOOTHING:g} in t sqrt(g/L). The paper's text lost its sensor's height and wall; the series is read at "
+        "five sensors: the fixed 0.1 m one of the first round (shown, no check: a fixed height cannot give a peak "
+        "linear in H) and four placed by H.\n\n### Which sensor gives the paper's peaks (finest resolution)\n\n"
+        + _md_table(["sensor", "where", "H/L = 1", "H/L = 2", "H/L = 4", "largest deviation from the paper",
+                     "from a line through 0", "matches"], summary_rows)
+        + "\n\n" + verdict + "\n\n### Every run and sensor\n\n" + _md_table(header, rows) + "\n")
     return rep
 
 
