@@ -1,4 +1,4 @@
-"""Free-surface detection on a flat lattice (METHOD.md 4.4 calibration)."""
+"""Free-surface detection on a flat lattice (docs/method.md §5.4 calibration)."""
 
 import numpy as np
 

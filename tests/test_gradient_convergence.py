@@ -1,4 +1,4 @@
-"""Fitted convergence orders of the gradient schemes (METHOD.md 7), and the paper's central claim."""
+"""Fitted convergence orders of the gradient schemes (docs/method.md §8), and the paper's central claim."""
 
 import math
 
@@ -40,7 +40,7 @@ def test_standard_sph_does_not_converge_on_random_nodes(sincos_records):
 
 @pytest.mark.parametrize("name", ["sfdi", "mls", "c1ki"])
 def test_quadratic_field_is_exact_inside_uniform_nodes_at_h_1_3_dx(poly2_records, name):
-    # Symmetric inner stencils (2h <= 3 dx) make every consistent scheme exact for a quadratic (METHOD.md 7.4).
+    # Symmetric inner stencils (2h <= 3 dx) make every consistent scheme exact for a quadratic (docs/method.md §8.4).
     for r in poly2_records:
         if (r.scheme, r.layout, r.region) == (name, "uniform", "inner"):
             assert r.error_x < 1e-12 and r.error_y < 1e-12

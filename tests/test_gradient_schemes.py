@@ -1,4 +1,4 @@
-"""The four pressure-gradient schemes (METHOD.md 6): consistency, fidelity to their equations, fallbacks."""
+"""The four pressure-gradient schemes (docs/method.md §7): consistency, fidelity to their equations, fallbacks."""
 
 import numpy as np
 import pytest

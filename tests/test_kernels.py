@@ -1,4 +1,4 @@
-"""Kernel properties: normalisation, support, continuity (METHOD.md 3.1)."""
+"""Kernel properties: normalisation, support, continuity (docs/method.md §3.1)."""
 
 import math
 

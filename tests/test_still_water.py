@@ -1,4 +1,4 @@
-"""The projection step keeps still water still and hydrostatic (METHOD.md 5.4; issue: still tank)."""
+"""The projection step keeps still water still and hydrostatic (docs/method.md §6.2-6.4; issue: still tank)."""
 
 import numpy as np
 import pytest
@@ -58,7 +58,7 @@ def test_a_solve_that_cannot_converge_raises_instead_of_returning_a_wrong_field(
 
 
 def test_the_published_laplacian_leaves_a_surface_layer_error():
-    # eq. (15) as published: the truncated support below the surface bends the pressure (METHOD.md 6.5)
+    # eq. (15) as published: the truncated support below the surface bends the pressure (docs/method.md §3.5)
     ps, _ = run(still_tank(ppe={"laplacian": "shao_lo"}), 1)
     y = ps.x[:ps.n_fluid, 1]
     row3 = np.abs(y - (DEPTH - 2.5 * DX)) < 1e-3
@@ -114,7 +114,7 @@ def test_fluid_sliding_over_a_bed_keeps_its_pressure_with_free_slip_divergence()
 
 
 def test_wall_velocity_rule_in_the_divergence_inflates_the_bed_pressure_of_a_sliding_layer():
-    # METHOD.md 5.4 rule 1 alone: the tangential velocity jump over the wall lattice is a PPE source
+    # docs/method.md §6.4, rule 1 alone: the tangential velocity jump over the wall lattice is a PPE source
     assert _bed_pressure_ratio("wall") > 1.5
 
 

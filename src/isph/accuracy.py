@@ -1,4 +1,4 @@
-"""The gradient-accuracy study of the paper's section 4 (METHOD.md 7).
+"""The gradient-accuracy study of the paper's section 4 (docs/method.md §8).
 
 On the unit square, for uniform and quasi-random (scrambled Halton) nodes and a
 sequence of node counts N, every gradient scheme differentiates a test function;

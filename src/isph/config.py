@@ -125,7 +125,7 @@ class PPE:
 
 @dataclass(frozen=True)
 class FreeSurface:
-    detector: str = _f("mpam", "str", "", "mpam = number density plus auxiliary functions (METHOD.md 4.3); "
+    detector: str = _f("mpam", "str", "", "mpam = number density plus auxiliary functions (docs/method.md §5.3); "
                                           "density = number density only", choices=("mpam", "density"))
     beta1: float = _f(0.85, "float", "-", "number-density ratio below which a particle is on the surface",
                       lo=0.0, hi=1.0)
@@ -149,7 +149,7 @@ class FreeSurface:
 @dataclass(frozen=True)
 class WallRules:
     pressure: str = _f("extrapolated", "str", "", "wall pressure rows: neumann = eq. (16) by an SFDI normal "
-                       "derivative (METHOD.md 5.4a); extrapolated = kernel average of the adjacent fluid "
+                       "derivative (docs/method.md §6.2); extrapolated = kernel average of the adjacent fluid "
                        "pressure plus the hydrostatic and wall-acceleration term (Adami et al. 2012), solved in "
                        "the same system",
                        choices=("neumann", "extrapolated"))
@@ -158,7 +158,7 @@ class WallRules:
                              "neighbour in the pressure operators", lo=0.0, hi=1.0)
     divergence_velocity: str = _f("free_slip", "str", "", "wall and dummy velocity in the divergence (eq. 13): "
                                   "free_slip = fluid's tangential velocity and (u_w + g dt) normal; wall = "
-                                  "u_w + g dt (METHOD.md 5.4 rule 1)", choices=("free_slip", "wall"))
+                                  "u_w + g dt (docs/method.md §6.4)", choices=("free_slip", "wall"))
     clearance: float = _f(0.25, "float", "dx", "closest a fluid particle may come to a wall line before it is "
                           "put back (kinematic no-penetration)", lo=-10.0, hi=1.0)
 

@@ -1,4 +1,4 @@
-"""Free-surface detection (METHOD.md 4), behind one interface.
+"""Free-surface detection (docs/method.md §5), behind one interface.
 
 A detector marks the fluid particles that get the Dirichlet condition p = 0 in the PPE.
 It sees the stencil at the intermediate positions r*, with wall and dummy particles as
@@ -7,7 +7,7 @@ neighbours so that particles next to walls are not flagged.
 * ``mpam`` (default): the number-density ratio lambda = n_i / n0 screens, and in the
   uncertain band beta1 <= lambda <= beta2 the auxiliary functions decide: the
   kernel-weighted centroid offsets F_x, F_y (in units of dx) and the position
-  divergence D (Ma & Zhou 2009; Zheng et al. 2012; calibrated in METHOD.md 4.4).
+  divergence D (Ma & Zhou 2009; Zheng et al. 2012; calibrated in docs/method.md §5.4).
 * ``density``: lambda < beta2 alone (the classic ISPH rule), for comparison.
 
 Particles with fewer than three neighbours are always surface (splash).
@@ -50,7 +50,7 @@ class SurfaceReport:
 
 
 class MPAMDetector:
-    """Number density ratio plus three auxiliary functions (METHOD.md 4.3)."""
+    """Number density ratio plus three auxiliary functions (docs/method.md §5.3)."""
 
     def __init__(self, beta1=0.85, beta2=0.97, a_f=0.15, d_c=1.5):
         self.beta1, self.beta2, self.a_f, self.d_c = beta1, beta2, a_f, d_c
@@ -126,7 +126,7 @@ def near_surface(stencil: Stencil, flags: np.ndarray) -> np.ndarray:
     """Fluid particles that are on the surface or have a surface particle within their support.
 
     Their kernel support is truncated by the free surface, so their SPH density rho* is low
-    by up to a few percent without any compression (METHOD.md 4.4: lambda = 0.99 one row down).
+    by up to a few percent without any compression (docs/method.md §5.4: lambda = 0.99 one row down).
     """
     n = flags.shape[0]
     out = np.empty(n, dtype=np.bool_)

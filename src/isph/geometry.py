@@ -179,7 +179,7 @@ def remove_close(keep: np.ndarray, candidates: np.ndarray, min_distance: float) 
 
 
 def assign_owners(dummy_x: np.ndarray, wall_x: np.ndarray) -> np.ndarray:
-    """Index of the nearest wall particle of each dummy particle (METHOD.md 5.5)."""
+    """Index of the nearest wall particle of each dummy particle (docs/method.md §6.5)."""
     if len(dummy_x) == 0:
         return np.zeros(0, dtype=np.int64)
     _, idx = cKDTree(wall_x).query(dummy_x, k=1)

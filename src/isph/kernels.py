@@ -3,7 +3,7 @@
 Each kernel is a small object with a support radius (in units of h) and two
 compiled scalar functions. New kernels are added to :data:`KERNELS`.
 
-References: METHOD.md section 3.1 (cubic spline, Monaghan 1992);
+References: docs/method.md §3.1 (cubic spline, Monaghan 1992);
 Wendland (1995) for the C2 kernel.
 """
 
@@ -22,7 +22,7 @@ _WENDLAND_SIGMA_2D = 7.0 / (4.0 * math.pi)
 
 @numba.njit(cache=True, inline="always")
 def cubic_spline_w(r: float, h: float) -> float:
-    """2D cubic spline, METHOD.md 3.1: sigma2 = 10/(7 pi h^2), support 2h."""
+    """2D cubic spline, docs/method.md §3.1: sigma2 = 10/(7 pi h^2), support 2h."""
     q = r / h
     s = _CUBIC_SIGMA_2D / (h * h)
     if q < 1.0:
@@ -35,7 +35,7 @@ def cubic_spline_w(r: float, h: float) -> float:
 
 @numba.njit(cache=True, inline="always")
 def cubic_spline_dwdr(r: float, h: float) -> float:
-    """dW/dr of the 2D cubic spline, METHOD.md 3.1."""
+    """dW/dr of the 2D cubic spline, docs/method.md §3.1."""
     q = r / h
     s = _CUBIC_SIGMA_2D / (h * h * h)
     if q < 1.0:

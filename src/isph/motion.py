@@ -1,12 +1,12 @@
 """Prescribed motion laws of moving walls: displacement, velocity and acceleration as pure
-functions of time (METHOD.md 5.6, 8.4).
+functions of time (docs/method.md §6.7, §11).
 
 A moving wall translates rigidly along a unit ``direction`` by the law's displacement
 xi(t). Every law is at rest before its time origin and has continuous displacement; its
 velocity and acceleration are the exact derivatives of its displacement. Laws:
 
 * :class:`GoringSolitary` - Goring's (1978) piston motion that makes a Boussinesq solitary
-  wave of height A in depth d (METHOD.md 8.4).
+  wave of height A in depth d (docs/method.md §11.1).
 * :class:`Sinusoid` - xi = a sin(2 pi t / T) with an optional smooth ramp-up.
 * :class:`TimeSeries` - displacement samples read from a CSV file, interpolated by a cubic
   spline (velocity and acceleration are the spline's derivatives).
@@ -29,7 +29,7 @@ class MotionError(ValueError):
 @dataclass(frozen=True)
 class GoringSolitary:
     """Goring (1978) solitary-wave paddle: d xi/dt = c eta(xi, t) / (d + eta(xi, t)) with
-    eta = A sech^2[k (c (t - t0) - xi)], integrated in closed form (METHOD.md 8.4):
+    eta = A sech^2[k (c (t - t0) - xi)], integrated in closed form (docs/method.md §11.1):
 
         xi(t) = (A / (k d)) [tanh theta(t) - tanh theta0],  theta0 = -k c t0,
         theta - k c (t - t0) + (A/d)(tanh theta - tanh theta0) = 0   (solved by Newton),

@@ -1,11 +1,11 @@
 """Moving walls: rigid translation of a wall's particles (wall and dummy) by a prescribed
-motion law (METHOD.md 5.6; laws in :mod:`isph.motion`).
+motion law (docs/method.md §6.7; laws in :mod:`isph.motion`).
 
-Within the projection step of t_n -> t_{n+1} (METHOD.md 8.1, item 3) a moving wall
+Within the projection step of t_n -> t_{n+1} (docs/method.md §2.5, item 1) a moving wall
 
 * stands at its position at t_{n+1} for the neighbour search, the PPE and the gradient;
 * keeps its velocity u_b^n = xi'(t_n) e during the step: the no-slip velocity of the viscous
-  term (14) and the u_b^n + g dt of the divergence (13) (METHOD.md 5.4 rule 1);
+  term (14) and the u_b^n + g dt of the divergence (13) (docs/method.md §6.4, rule 1);
 * carries a_w = (u_b^{n+1} - u_b^n) / dt in the Neumann condition (16) and the dummy
   extrapolation (5.5). This discrete acceleration (not xi'' at one instant) makes rule 1
   exact: (rho/dt) n . (u*_b - u_b^{n+1}) = rho n . (g - a_w), so the divergence source and

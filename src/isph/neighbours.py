@@ -3,7 +3,7 @@
 Row ``i`` of a :class:`NeighbourList` holds every particle ``j`` (``i`` itself
 included) with ``|r_i - r_j|^2 < radius^2``; pairs exactly at the support radius
 are excluded, which is harmless because every kernel vanishes there. Pair
-vectors follow METHOD.md's notation ``r_ij = r_i - r_j``.
+vectors follow the notation of docs/method.md §1.3, ``r_ij = r_i - r_j``.
 
 The search bins particles into square cells of side >= radius (counting sort),
 then makes two passes over the particles in parallel: one counts the

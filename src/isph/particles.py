@@ -5,7 +5,7 @@ velocities (m/s), ``p`` (N,) pressure (Pa), ``rho`` (N,) density (kg/m^3), ``m``
 mass per unit width (kg/m), ``kind`` (N,) :class:`Kind`. Wall particles carry a unit
 normal ``normal`` pointing into the fluid, the wall's acceleration ``a_wall`` and the
 index ``wall_id`` of the polyline they belong to. Each dummy particle records
-``owner``, the wall particle whose pressure it extrapolates (METHOD.md 5.5). ``grad_p``
+``owner``, the wall particle whose pressure it extrapolates (docs/method.md §6.5). ``grad_p``
 holds the last pressure gradient of each fluid particle, ``free_surface`` its last flag and
 ``released`` whether the tension release held it at p = 0 in the last step (isph.tension).
 ``id`` is a particle's stable number, given once when the set is built (0 .. n-1 in storage

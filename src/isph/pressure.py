@@ -1,7 +1,7 @@
 """The pressure Poisson equation: assembly straight into CSR, and its preconditioned solve.
 
 Unknowns are the pressures of the fluid and wall particles (stored first); dummy
-pressures are eliminated through p_d = p_w(d) + c_d (METHOD.md 5.5). Rows:
+pressures are eliminated through p_d = p_w(d) + c_d (docs/method.md §6.5). Rows:
 
 * interior fluid (eqs. 11, 15):  L_i(p) = RHS_i with
   RHS_i = (1 - alpha) rho0 div u*_i / dt + alpha rho0 (1 - rho*_i / rho_ref) / dt^2 and
@@ -12,12 +12,12 @@ pressures are eliminated through p_d = p_w(d) + c_d (METHOD.md 5.5). Rows:
   spurious surface-layer pressure. It keeps the sparsity of eq. (15).
   ``"corrected_near_surface"`` corrects only rows whose support reaches a surface particle;
   ``"shao_lo"`` is eq. (15) as published (docs/solver-notes.md compares them);
-* free-surface fluid and dry wall particles (METHOD.md 4.3, 5.4 rule 2): p_i = the
+* free-surface fluid and dry wall particles (docs/method.md §4.4, §6.6): p_i = the
   imposed value (0, or the surface extrapolation of free_surface.py);
 * wet wall particles, ``wall_rows="extrapolated"`` (default; Adami et al. 2012):
   p_i - sum_f W_if (p_f + rho0 (g - a_w) . r_if) / sum_f W_if = 0 over the fluid neighbours f,
   scaled by 1/h^2 - a positive average that stays smooth where few fluid particles are near;
-* or ``wall_rows="neumann"`` (eq. 16 by SFDI, METHOD.md 5.4a):
+* or ``wall_rows="neumann"`` (eq. 16 by SFDI, docs/method.md §6.2):
   sum_{j in fluid, wall} c_ij (p_j - p_i) = rho0 n_i . (g - a_w), scaled by -1/h so that
   its diagonal is positive and of the size of the Laplacian rows (docs/solver-notes.md
   compares the two).

@@ -1,4 +1,4 @@
-"""Probes: pressure sensors, wave gauges, surge front, column height, run-up (METHOD.md 9).
+"""Probes: pressure sensors, wave gauges, surge front, column height, run-up (docs/method.md §12).
 
 Each probe turns the particle set into one number in SI units; ``NaN`` means the probe
 saw no water (a dry gauge). A pressure sensor is a face of length ``size`` along the wall
@@ -7,8 +7,8 @@ wall's at a corner), each carried from dx/2 behind the wall line to the line its
 the Neumann condition (16), p_line = p_w + (dx/2) rho0 n . g (0 on a dry wall particle,
 p_w = 0), give the wall-line pressure at their feet; it is interpolated linearly along the
 line (extrapolated from the last two past the end ones) and averaged over the face. With
-``still_water_level`` it reports the dynamic pressure p - rho0 |g| (level - y_s) (METHOD.md
-9). A sensor on a moving wall moves with it (its pressure is carried to the line with g only,
+``still_water_level`` it reports the dynamic pressure p - rho0 |g| (level - y_s) (docs/method.md
+§12.1). A sensor on a moving wall moves with it (its pressure is carried to the line with g only,
 not the wall's acceleration). A wave gauge (``reading = "connected"``) reads the top of the
 water column standing on the bed under it: from the bed line up through the fluid within
 the window, to the first vertical gap of more than ``GAUGE_GAP`` dx (spray and airborne drops

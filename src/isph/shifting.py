@@ -1,4 +1,4 @@
-"""Particle shifting (Lind et al. 2012, J. Comput. Phys. 231:1499; METHOD.md 8.3).
+"""Particle shifting (Lind et al. 2012, J. Comput. Phys. 231:1499; docs/method.md §9.1).
 
 Fluid particles are moved down the gradient of the particle concentration,
 

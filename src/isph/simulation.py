@@ -64,7 +64,7 @@ class StepCheck:
 
 
 def next_dt(case: Case, max_speed: float, body_speed: float | None = None) -> float:
-    """The fixed step, or the CFL-limited one (METHOD.md 8.2): min(dt, cfl h / U_body, spray_cfl h / U),
+    """The fixed step, or the CFL-limited one (docs/method.md §10.2): min(dt, cfl h / U_body, spray_cfl h / U),
     U the largest fluid speed and U_body that of the fluid that is not spray (stepping.SPRAY_NEIGHBOURS).
 
     Isolated drops thrown off a wall impact fly up to twice as fast as the water body, and no

@@ -1,4 +1,4 @@
-"""One projection step of ISPH (METHOD.md 8.1; paper eqs. 3-11).
+"""One projection step of ISPH (docs/method.md §2.5; paper eqs. 3-11).
 
     1. viscous term (14); u* = u_n + (g + nu lap u_n) dt; r* = r_n + u* dt                        (3)-(5)
     2. neighbours at r*; rho*; div u* (13) with boundary velocities u_b + g dt

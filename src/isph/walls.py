@@ -1,11 +1,11 @@
-"""Wall and dummy particle rules (METHOD.md 5.3-5.5).
+"""Wall and dummy particle rules (docs/method.md §6).
 
 * Dummy pressure: p_d = p_w(d) + c_d with c_d = rho0 ((g - a_w) . n) ((r_d - r_w) . n), the
   extrapolation consistent with eq. (16) along the wall normal (for the bed, p_w + rho0 g s).
-* Boundary velocity in the divergence (eq. 13): u*_b = u_b^n + g dt (METHOD.md 5.4 rule 1),
+* Boundary velocity in the divergence (eq. 13): u*_b = u_b^n + g dt (docs/method.md §6.4, rule 1),
   so that the velocity jump across the wall and the Neumann row do not both act as a source.
 * Boundary velocity in the viscous term (eq. 14): the wall's own velocity (no slip).
-* Dry wall particles get p = 0 (METHOD.md 5.4 rule 2, extended to the waterline: see dry_walls)
+* Dry wall particles get p = 0 (docs/method.md §6.6, extended to the waterline: see dry_walls)
   and are no neighbours in the pressure operators.
 """
 
@@ -141,7 +141,7 @@ def dry_walls(stencil: Stencil, ps: ParticleSet, reference: float, wet_fraction:
     :func:`wall_fluid_reference`, a straight submerged wall) or, where wall and dummy particles
     take more of its support than on a straight wall (concave corners), the part they leave
     free (:func:`wet_references`; ``n0`` is free_surface.reference_number_density, derived
-    from the particle volume when not given). This extends METHOD.md 5.4 rule 2 (no fluid
+    from the particle volume when not given). This extends the dry rule of docs/method.md §6.6 (no fluid
     neighbour) to the particles just above the waterline, whose Neumann rows have only fluid
     below them and would otherwise float to pressures above the surface pressure.
     """
@@ -260,7 +260,7 @@ def divergence_velocity(stencil: Stencil, ps: ParticleSet, u_star: np.ndarray, g
                         mode: str, dry: np.ndarray | None = None) -> np.ndarray:
     """Velocities for the divergence (eq. 13): fluid u*, and for wall and dummy particles
 
-    * ``wall``: u_b + g dt (METHOD.md 5.4 rule 1);
+    * ``wall``: u_b + g dt (docs/method.md §6.4, rule 1);
     * ``free_slip``: normal component (u_b + g dt) . n as in rule 1, tangential component the
       kernel average of the adjacent fluid's u*, so that fluid sliding over the wall lattice
       sees no tangential velocity jump.

@@ -6,7 +6,7 @@ import numpy as np
 
 
 def mean_abs_error(numerical: np.ndarray, exact: np.ndarray) -> float:
-    """Eq. (33) of the paper (METHOD.md 7.2): E = (1/N_s) sum_i |f_num,i - f_ana,i|."""
+    """Eq. (33) of the paper (docs/method.md §8.2): E = (1/N_s) sum_i |f_num,i - f_ana,i|."""
     numerical = np.asarray(numerical, dtype=np.float64)
     if numerical.size == 0:
         return float("nan")

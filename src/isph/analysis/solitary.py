@@ -1,4 +1,4 @@
-"""Solitary-wave measures (paper sections 5.2-5.3; METHOD.md 9.4-9.5; docs/validation.md).
+"""Solitary-wave measures (paper sections 5.2-5.3; docs/method.md §13.4-13.5; docs/validation.md).
 
 * crest at a gauge: the maximum of the gauge series after a centred moving average of
   ``CREST_SMOOTHING`` s (a gauge reads the top particle, which jitters by a fraction of dx);

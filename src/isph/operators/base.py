@@ -26,7 +26,7 @@ class GradientOperator:
         gx, gy: (N, N) CSR matrices.
         fallback: (N,) bool, True where the scheme's stencil was rank-deficient
             and a safe row was used instead: SFDI (eqs. 17-20) for C1_KI and MLS,
-            standard SPH (eq. 31) where SFDI is rank-deficient too (METHOD.md 6.5).
+            standard SPH (eq. 31) where SFDI is rank-deficient too (docs/method.md §7.6).
         scheme: name of the scheme that built the operator.
     """
 

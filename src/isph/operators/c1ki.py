@@ -1,4 +1,4 @@
-"""First-order consistent kernel interpolation, C1_KI (paper eq. 32; METHOD.md 6.3).
+"""First-order consistent kernel interpolation, C1_KI (paper eq. 32; docs/method.md §7.5).
 
 Taylor-expand f_j about x_i to first order, multiply by W_ij V_j, x_ji W_ij V_j and
 y_ji W_ij V_j and sum over the support (j = i included):
@@ -23,7 +23,7 @@ from .stencil import SFDI_MIN_DETERMINANT, Stencil, fallback_row, sym3_inverse, 
 
 U = numba.uint64
 
-#: Fallback threshold on lambda_min(M / M_11) for C1_KI and MLS (METHOD.md 6.5).
+#: Fallback threshold on lambda_min(M / M_11) for C1_KI and MLS (docs/method.md §7.6).
 MIN_MOMENT_EIGENVALUE = 0.03
 
 

@@ -1,4 +1,4 @@
-"""Moving least squares with a linear basis, full derivative (paper eqs. 21-30; METHOD.md 6.2).
+"""Moving least squares with a linear basis, full derivative (paper eqs. 21-30; docs/method.md §7.4).
 
     phi_j(x)   = gamma^T(x) B_j(x),   A gamma = p(x)                              (22)
     A(x)       = sum_j w_j(x) p(x_j) p(x_j)^T,   B_j = w_j(x) p(x_j)             (24-25)

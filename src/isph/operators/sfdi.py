@@ -1,4 +1,4 @@
-"""Simplified finite difference interpolation, SFDI (paper eqs. 17-20; METHOD.md 6.1).
+"""Simplified finite difference interpolation, SFDI (paper eqs. 17-20; docs/method.md §7.3).
 
 Sriram & Ma (2012): the weighted least-squares fit of f_j - f_i = grad f . r_ji
 with weights w_ij / r_ij^2, forced through f_i, solved in closed form:
@@ -9,7 +9,7 @@ with weights w_ij / r_ij^2, forced through f_i, solved in closed form:
 
 with w_ij = W_ij (cubic spline). Exact for linear fields. Where the normalised
 determinant 1 - n_xy^2/(n_x n_y) < 0.05, or fewer than 3 neighbours exist, the
-row falls back to standard SPH (eq. 31) and is flagged (METHOD.md 6.5).
+row falls back to standard SPH (eq. 31) and is flagged (docs/method.md §7.6).
 """
 
 from __future__ import annotations
@@ -32,7 +32,7 @@ def _sfdi_coefficients(offsets, indices, xij, yij, rij, w, dwdr, volume, dmin, c
 
 
 class SFDIGradient(GradientScheme):
-    """SFDI, eqs. (17)-(20), with the SPH fallback of METHOD.md 6.5."""
+    """SFDI, eqs. (17)-(20), with the SPH fallback of docs/method.md §7.6."""
 
     name = "sfdi"
     summary = "simplified finite difference interpolation, eqs. 17-20 (Sriram & Ma 2012)"

@@ -1,4 +1,4 @@
-"""Standard SPH pressure gradient (paper eqs. 12 and 31; METHOD.md 3.2 and 6.0).
+"""Standard SPH pressure gradient (paper eqs. 12 and 31; docs/method.md §7.2).
 
 Two forms are offered:
 

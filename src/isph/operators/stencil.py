@@ -4,7 +4,7 @@ A :class:`Stencil` bundles the CSR neighbour lists with the kernel value and
 radial derivative of every pair and the particle volumes ``V_j = m_j / rho_j``.
 It also hosts the small compiled helpers the gradient schemes share: the
 closed-form inverse and smallest eigenvalue of a symmetric 3x3 matrix, and the
-SFDI and standard-SPH rows used as safe fallbacks (METHOD.md 6.5).
+SFDI and standard-SPH rows used as safe fallbacks (docs/method.md §7.6).
 """
 
 from __future__ import annotations
@@ -18,7 +18,7 @@ import numpy as np
 from ..kernels import Kernel, get_kernel
 from ..neighbours import NeighbourList, find_neighbours
 
-#: Fallback threshold on the normalised SFDI determinant (METHOD.md 6.5).
+#: Fallback threshold on the normalised SFDI determinant (docs/method.md §7.6).
 SFDI_MIN_DETERMINANT = 0.05
 #: "skip no neighbour" for :func:`sfdi_row`.
 NO_SKIP = np.zeros(0, dtype=np.bool_)
@@ -158,7 +158,7 @@ def sfdi_row(i, lo, hi, indices, xij, yij, rij, w, dmin, cx, cy, skip):
     Neighbours j with ``skip[j]`` get coefficient 0 and take no part (``skip`` may be
     empty: no neighbour skipped). Rank-deficient means fewer than 3 neighbours at a
     positive distance, or a normalised determinant 1 - n_xy^2/(n_x n_y) below ``dmin``
-    (METHOD.md 6.5).
+    (docs/method.md §7.6).
     """
     use_skip = skip.shape[0] > 0
     nx = 0.0

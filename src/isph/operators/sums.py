@@ -1,4 +1,4 @@
-"""Compiled SPH pair sums of the projection step (METHOD.md 3.2-3.4, 4.3).
+"""Compiled SPH pair sums of the projection step (docs/method.md §3.2-3.5, §5.2).
 
 All sums run over CSR neighbour lists (``Stencil``), one row per particle, for the
 first ``n_rows`` particles (the fluid, which is stored first). The Laplacian kernel
@@ -34,7 +34,7 @@ def _kernel_sum(offsets, indices, w, weight, n_rows, out):
 
 
 def kernel_sum(stencil: Stencil, weight: np.ndarray, n_rows: int | None = None) -> np.ndarray:
-    """sum_j weight_j W_ij (j = i included): with weight = m, the SPH density rho_i (METHOD.md 2.4)."""
+    """sum_j weight_j W_ij (j = i included): with weight = m, the SPH density rho_i (docs/method.md §3.2)."""
     nl = stencil.neighbours
     n_rows = nl.n if n_rows is None else n_rows
     out = np.empty(n_rows)
@@ -185,7 +185,7 @@ def _surface_indicators(offsets, indices, xij, yij, rij, w, dwdr, volume, dx, n_
 
 
 def surface_indicators(stencil: Stencil, dx: float, n_rows: int):
-    """The sums of METHOD.md 4.3 for the first n_rows particles.
+    """The sums of docs/method.md §5.2 for the first n_rows particles.
 
     Returns (n, F_x, F_y, D, count): number density sum_j W_ij, the kernel-weighted
     centroid offsets in units of dx, the position divergence -sum_j V_j r_ij . grad W_ij
