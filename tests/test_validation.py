@@ -5,6 +5,7 @@ import subprocess
 import sys
 
 import numpy as np
+import pytest
 
 from isph.cases import load_case
 from isph.config import dump_case
@@ -28,19 +29,67 @@ def _fake_run(tmp_path, front_scale=1.0, column_scale=1.0):
     return case
 
 
-def test_a_run_on_the_measured_curves_passes_and_reports_every_tabulated_point(tmp_path):
+def _checks(case, run_dir):
+    return {c.name.split(",")[0] + (" shifted" if "time origin" in c.name else "")
+            + (" pysph" if "PySPH" in c.name else ""): c for c in check_dam_break(case, run_dir)}
+
+
+def test_a_run_on_the_measured_curves_passes_and_reports_every_tabulated_point_before_the_wall(tmp_path):
     case = _fake_run(tmp_path)
     cmp = dam_break_comparison(case, tmp_path)
-    assert len(cmp["front"]["T"]) == 15 and len(cmp["column"]["tau"]) == 17
+    # Table 2's last point (Z = 4.11) lies past this tank's far wall (Z = 4): not comparable
+    assert len(cmp["front"]["T"]) == 14 and cmp["front"]["excluded_T_at_wall"] == [3.33]
+    assert len(cmp["column"]["tau"]) == 17
     assert max(abs(e) for e in cmp["front"]["relative_error"]) < 1e-9
-    assert all(c.passed for c in check_dam_break(case, tmp_path))
+    assert abs(cmp["front_shifted"]["time_offset_T"]) < 1e-9
+    checks = _checks(case, tmp_path)
+    pysph = checks.pop("surge front vs PySPH sisph pysph")
+    assert all(c.passed for c in checks.values())
+    # the measured front lags a 2-D model's (the gate): 16% behind PySPH's at t = 0.2 s
+    assert not pysph.passed and pysph.value > 0.1
 
 
-def test_a_front_ten_percent_ahead_fails_the_front_check_only(tmp_path):
+def test_a_front_ten_percent_ahead_fails_the_front_checks_only(tmp_path):
     case = _fake_run(tmp_path, front_scale=1.10)
-    front, column = check_dam_break(case, tmp_path)
-    assert not front.passed and abs(front.value - 0.10) < 1e-9
-    assert column.passed
+    checks = _checks(case, tmp_path)
+    assert checks["surge front vs Martin & Moyce Table 2"].informative
+    assert abs(checks["surge front vs Martin & Moyce Table 2"].value - 0.10) < 1e-9
+    assert not checks["surge front vs Martin & Moyce Table 2 shifted"].passed  # no shift makes a scaled front right
+    assert checks["column height vs Martin & Moyce Table 6"].passed
+
+
+def test_a_front_released_late_passes_once_the_time_origin_is_fitted_and_states_it(tmp_path):
+    """A front that is Martin & Moyce's curve 0.26 earlier in T (the real gate's slower release):
+    as measured it is far off; the fitted offset finds 0.26 and the shifted comparison passes."""
+    case = _fake_run(tmp_path)
+    lines = (tmp_path / "probes.csv").read_text().splitlines()
+    T, Z = martin_moyce_front()
+    rows = [lines[0]]
+    for ln in lines[1:]:
+        t, front, *rest = ln.split(",")
+        T_here = float(t) * math.sqrt(2 * 9.81 / 0.5) + 0.26
+        z = np.interp(T_here, np.r_[0.0, T, 20.0], np.r_[1.0, Z, Z[-1]])
+        rows.append(",".join([t, f"{min(z, 4.0) * 0.5:.9g}", *rest]))
+    (tmp_path / "probes.csv").write_text("\n".join(rows) + "\n")
+    cmp = dam_break_comparison(case, tmp_path)
+    assert cmp["front_shifted"]["time_offset_T"] == pytest.approx(0.26, abs=0.005)  # the run is ahead by 0.26
+    checks = _checks(case, tmp_path)
+    assert checks["surge front vs Martin & Moyce Table 2 shifted"].passed
+    assert "+0.26" in checks["surge front vs Martin & Moyce Table 2 shifted"].name
+    assert checks["surge front vs Martin & Moyce Table 2"].value > 0.1  # as measured: well ahead (shown)
+
+
+def test_the_front_is_compared_with_pysph_sisph_before_the_impact(tmp_path):
+    from isph.reference import pysph_sisph_front
+
+    case = _fake_run(tmp_path)
+    tr, zr = pysph_sisph_front()
+    lines = (tmp_path / "probes.csv").read_text().splitlines()
+    rows = [lines[0]] + [",".join([t, f"{np.interp(float(t), tr, zr) * 1.03:.9g}", *rest])
+                         for t, front, *rest in (ln.split(",") for ln in lines[1:])]
+    (tmp_path / "probes.csv").write_text("\n".join(rows) + "\n")
+    check = _checks(case, tmp_path)["surge front vs PySPH sisph pysph"]
+    assert check.passed and check.value == pytest.approx(0.03, abs=2e-3)  # 3%, up to resampling
 
 
 def test_validate_still_tank_runs_compares_and_writes_its_report(tmp_path):
@@ -77,4 +126,4 @@ def test_column_points_after_the_reflected_bore_returns_are_excluded(tmp_path):
     cmp = dam_break_comparison(case, tmp_path)
     assert cmp["column"]["excluded_tau"] == [7.4]
     assert abs(cmp["column"]["tau_reflected_bore"] - 7.0) < 0.05
-    assert all(c.passed for c in check_dam_break(case, tmp_path))
+    assert _checks(case, tmp_path)["column height vs Martin & Moyce Table 6"].passed

@@ -77,6 +77,11 @@ class DamBreakISPHGeometry(db.DamBreak2D):
             '--nu', action='store', type=float, dest='nu', default=1e-6,
             help='Kinematic viscosity (the example uses 0.0).'
         )
+        group.add_argument(
+            '--front-every', action='store', type=float, dest='front_every', default=0.0,
+            help='Record the surge front every this many simulated seconds (0 = only at the end); '
+                 'the RESULT line then holds "fronts": [[t, connected front, max x], ...].'
+        )
 
     def consume_user_options(self):
         # set the module-level dx, h, m and nu *before* the scheme and the
@@ -89,6 +94,8 @@ class DamBreakISPHGeometry(db.DamBreak2D):
         super().consume_user_options()
         self.co = db.co
         self._dts = []
+        self._fronts = []
+        self._front_next = 0.0
         # create_scheme() ran in __init__, before the options were parsed, so
         # it saw the module's nu; put the requested nu on every scheme (SISPH
         # and IISPH read self.nu when they build their equations)
@@ -122,6 +129,13 @@ class DamBreakISPHGeometry(db.DamBreak2D):
 
     def post_step(self, solver):
         self._dts.append(solver.dt)
+        every = getattr(self.options, "front_every", 0.0) or 0.0
+        if every > 0 and solver.t >= self._front_next - 1e-12:
+            pas = {pa.name: pa for pa in self.particles}
+            fl = pas['fluid']
+            self._fronts.append((float(solver.t), connected_front(fl.x, fl.y, self.dx),
+                                 float(np.nanmax(fl.x))))
+            self._front_next += every
         if len(self._dts) % 100 == 0:
             # progress line (stderr), so long runs can be watched
             sys.stderr.write("step %d t %.5f dt %.3e wall %.1f s\n" % (
@@ -182,6 +196,7 @@ def main():
         n_nan=int(np.sum(~np.isfinite(x) | ~np.isfinite(y))),
         n_outside=int(np.sum((x < -0.05) | (x > TANK_W + 0.05) | (y < -0.05))),
         n_dt_lt_1e7=int(np.sum(dts < 1e-7)) if steps else 0,
+        fronts=app._fronts,
     )
     print("RESULT " + json.dumps(res))
 

@@ -474,7 +474,7 @@ def _cmd_validate(args) -> int:
     record_output(args.out, "validation.json")
     checks = validate_run(args.case, case, args.out)
     record_plots(args.out, plot_run(args.out))
-    passed = all(c.passed for c in checks)
+    passed = all(c.passed for c in checks if not c.informative)
     print(f"isph validate {args.case} ({case.solver.scheme}): {'passed' if passed else 'FAILED'}")
     print(format_checks(checks))
     print(f"details in {args.out / 'validation.json'}, figures in {args.out / 'plots'}")

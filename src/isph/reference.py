@@ -89,3 +89,11 @@ def zhou_2d_reference(source: str = "decourcy", sensor: str = "P4") -> tuple[np.
         d = np.array([[float(r[2]), float(r[3])] for r in rows if r[0] == scheme and r[1] == sensor])
     order = np.argsort(d[:, 0], kind="stable")
     return d[order, 0], d[order, 1]
+
+
+def pysph_sisph_front() -> tuple[np.ndarray, np.ndarray]:
+    """(t in s, surge front in m from the wall face) of PySPH 1.0b2 ``sisph`` on the built-in dam break's
+    geometry (column 0.5 m x 1.0 m, tank 2 m; dx = 0.5/60, fixed dt 3.05e-4 s; the connected front of
+    the fluid near the bed): a second 2-D model, run by benchmarks/pysph (the file's header)."""
+    _, d = read_table("pysph_sisph_dam_break_front.csv")
+    return d[:, 0], d[:, 1]
