@@ -10,18 +10,9 @@ ROOT = Path(__file__).resolve().parents[1]
 METHOD = ROOT / "docs" / "method.md"
 THIS = Path(__file__).resolve()
 
-#: files other engineers were editing when the citations were replaced (issue 13, point 5); they may still cite
-#: METHOD.md. Replace their citations (studies/solitary_wave.toml: "METHOD.md 9.4" -> "docs/method.md §13.4";
-#: docs/validation.md: "METHOD.md 8.4" -> "[method.md §11.1](method.md#s11.1)", "METHOD.md 9.5" ->
-#: "[method.md §13.5](method.md#s13.5)") and then remove them from this list.
-NOT_YET_UPDATED = {
-    "src/isph/study_reports.py",
-    "src/isph/reference.py",
-    "src/isph/plots.py",
-    "src/isph/cases/zhou_dam_break.toml",
-    "docs/validation.md",
-}
-NOT_YET_UPDATED_GLOBS = ("src/isph/studies/*.toml",)
+#: files allowed to cite METHOD.md: none (every citation now points at docs/method.md)
+NOT_YET_UPDATED: set[str] = set()
+NOT_YET_UPDATED_GLOBS: tuple[str, ...] = ()
 
 TEXT_SUFFIXES = {".py", ".toml", ".md", ".txt", ".rst", ".cfg", ".ini", ".json", ".yaml", ".yml"}
 
