@@ -108,4 +108,8 @@ def test_ctrl_c_while_the_modules_load_is_not_a_traceback():
     proc.send_signal(signal.SIGINT)
     _, err = proc.communicate(timeout=60)
     assert "Traceback" not in err, err
-    assert proc.returncode in (0, 130), (proc.returncode, err)  # 0: it finished before the signal came
+    # 0: it finished before the signal came; 130 with the line "interrupted"; or ended by the signal
+    # itself (-2) when it landed while a native library (Numba's LLVM, OpenMP) was starting - a shell
+    # shows 130 for both
+    assert proc.returncode in (0, 130, -signal.SIGINT), (proc.returncode, err)
+    assert proc.returncode != 130 or "interrupted" in err

@@ -18,6 +18,17 @@ from .errors import RunInterrupted, RunOutputError
 
 EXIT_USAGE = 2
 
+#: one line per command, for `isph --help`
+_HELP = {'accuracy': "gradient-accuracy study of the paper's section 4 (all schemes, uniform and random nodes)", 'bench': 'time the building blocks (neighbour search, gradient schemes) and the solver',
+         'cases': 'list the built-in cases',
+         'check': 'validate a case (built-in name or TOML file) without running it',
+         'run': 'run a case, or resume an interrupted run',
+         'plot': 'figures of run directories (probe series, pressure snapshots, Martin & Moyce)',
+         'validate': 'run a built-in case and compare it with its reference',
+         'studies': 'list the built-in studies',
+         'study': 'run a study: a grid of runs (case x scheme x resolution) in parallel, then its report',
+         'schema': 'print the case format as JSON Schema (for editors that validate case files)'}
+
 
 class UserError(Exception):
     """A mistake in the user's input; reported as one line, never a traceback."""
@@ -98,7 +109,7 @@ def _add_accuracy(sub) -> None:
 
     p = sub.add_parser(
         "accuracy",
-        help="gradient-accuracy study of the paper's section 4 (all schemes, uniform and random nodes)",
+        help=_HELP["accuracy"],
         description=(
             "Differentiate a test function on N nodes in the unit square with every gradient scheme, "
             "on uniform (cell-centred lattice) and quasi-random (scrambled Halton) nodes, and report "
@@ -160,7 +171,7 @@ def _cmd_accuracy(args) -> int:
 def _add_bench(sub) -> None:
     p = sub.add_parser(
         "bench",
-        help="time the building blocks (neighbour search, gradient schemes) and the solver",
+        help=_HELP["bench"],
         description=(
             "Best-of-repeats wall times of the real code paths after a warm-up call: the neighbour "
             "search on uniformly random particles in the unit square (h = 1.3 dx), and prepare/apply "
@@ -246,11 +257,11 @@ def _cmd_bench(args) -> int:
 
 
 def _add_cases(sub) -> None:
-    p = sub.add_parser("cases", help="list the built-in cases", description="List the built-in cases, one line each.")
+    p = sub.add_parser("cases", help=_HELP["cases"], description="List the built-in cases, one line each.")
     p.set_defaults(func=_cmd_cases)
     p = sub.add_parser(
         "check",
-        help="validate a case (built-in name or TOML file) without running it",
+        help=_HELP["check"],
         description=("Load the case, apply --set overrides, build its particles and report their numbers, or "
                      "every problem found, one line each (exit code 2). Nothing is run or written."),
     )
@@ -264,7 +275,7 @@ def _add_run(sub) -> None:
     from .operators import SCHEMES
 
     p = sub.add_parser(
-        "run", help="run a case, or resume an interrupted run",
+        "run", help=_HELP["run"],
         description=("Run a built-in case or a case file. Writes DIR/case.toml (the resolved case), "
                      "DIR/probes.csv, DIR/snapshots.pvd with DIR/snapshots/*.vtu, and DIR/summary.json; while "
                      "running, DIR/checkpoint.npz (every output.checkpoint_interval wall seconds, every "
@@ -375,7 +386,7 @@ def _cmd_run(args) -> int:
 
 
 def _add_plot(sub) -> None:
-    p = sub.add_parser("plot", help="figures of run directories (probe series, pressure snapshots, Martin & Moyce)",
+    p = sub.add_parser("plot", help=_HELP["plot"],
                        description="Plot the probe time series, up to six pressure-coloured snapshots and, for a "
                                    "dam break, the Martin & Moyce comparison of each run into RUN_DIR/plots. With "
                                    "--compare, also one Martin & Moyce figure with every run on it.")
@@ -416,7 +427,7 @@ def _add_validate(sub) -> None:
     from .validation import VALIDATED
 
     p = sub.add_parser(
-        "validate", help="run a built-in case and compare it with its reference",
+        "validate", help=_HELP["validate"],
         description=("Run still_tank or dam_break into DIR (as `isph run` does), compare it with its reference "
                      "(hydrostatics and rest; Martin & Moyce 1952), print every check, write DIR/validation.json "
                      "and the plots, and exit 1 if a tolerance is missed."),
@@ -521,11 +532,11 @@ def _cmd_check(args) -> int:
 
 
 def _add_study(sub) -> None:
-    p = sub.add_parser("studies", help="list the built-in studies",
+    p = sub.add_parser("studies", help=_HELP["studies"],
                        description="List the built-in studies, one line each (docs/studies.md).")
     p.set_defaults(func=_cmd_studies)
     p = sub.add_parser(
-        "study", help="run a study: a grid of runs (case x scheme x resolution) in parallel, then its report",
+        "study", help=_HELP["study"],
         description=("Run every run of a built-in study (see `isph studies`) or a study file into DIR/runs/<run>, "
                      "in parallel through dask.distributed (a local cluster with one worker per core, or "
                      "--scheduler), skipping runs that finished before (an interrupted study picks up where it "
@@ -613,7 +624,7 @@ def _cmd_study(args) -> int:
 
 def _add_schema(sub) -> None:
     p = sub.add_parser(
-        "schema", help="print the case format as JSON Schema (for editors that validate case files)",
+        "schema", help=_HELP["schema"],
         description=("Print the case format as JSON Schema (draft 2020-12), generated from the case schema: types, "
                      "units, ranges, choices, required and unknown keys (docs/outputs.md). Cross-key and geometry "
                      "checks stay with `isph check`."),
@@ -640,26 +651,44 @@ def _cmd_schema(args) -> int:
 # ---------------------------------------------------------------------------- entry point
 
 
-def build_parser() -> argparse.ArgumentParser:
+#: the commands, in the order `isph --help` lists them, with the function that adds their parsers
+_COMMANDS = (("accuracy", "_add_accuracy"), ("bench", "_add_bench"), ("cases", "_add_cases"),
+             ("check", "_add_cases"), ("run", "_add_run"), ("plot", "_add_plot"), ("validate", "_add_validate"),
+             ("studies", "_add_study"), ("study", "_add_study"), ("schema", "_add_schema"))
+
+
+def _requested(argv: Sequence[str]) -> str | None:
+    """The command named on the command line (the first word that is not an option)."""
+    return next((a for a in argv if not a.startswith("-")), None)
+
+
+def build_parser(argv: Sequence[str] | None = None) -> argparse.ArgumentParser:
+    """The parser. Only the requested command's parser is built in full (its choices come from the
+    registries, whose imports - Numba, scipy - take a second); the others are listed with their help
+    line, so `isph --help` and `isph --version` import nothing numerical. With ``argv`` None, every
+    command is built in full (for documentation and tests)."""
     parser = _Parser(prog="isph", description="Incompressible SPH for violent free-surface flows (C1_KI ISPH).")
     parser.add_argument("--version", action="version", version=f"isph {__version__}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
     sub.required = True
-    _add_accuracy(sub)
-    _add_bench(sub)
-    _add_cases(sub)
-    _add_run(sub)
-    _add_plot(sub)
-    _add_validate(sub)
-    _add_study(sub)
-    _add_schema(sub)
+    wanted = None if argv is None else _requested(argv)
+    full = {adder for name, adder in _COMMANDS if argv is None or name == wanted}
+    done = set()
+    for name, adder in _COMMANDS:
+        if adder in full:
+            if adder not in done:
+                globals()[adder](sub)
+                done.add(adder)
+        else:
+            sub.add_parser(name, help=_HELP[name])
     return parser
 
 
 def main(argv: Sequence[str] | None = None) -> int:
     command = "isph"
     try:
-        parser = build_parser()
+        argv = list(sys.argv[1:] if argv is None else argv)
+        parser = build_parser(argv)
         args = parser.parse_args(argv)
         command = f"isph {args.command}"
         return args.func(args)
@@ -667,6 +696,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(f"{command}: error: {exc}", file=sys.stderr)
         return EXIT_USAGE
     except KeyboardInterrupt:  # Ctrl-C outside a run's own handler (e.g. while the modules load)
+        import signal
+
+        signal.signal(signal.SIGINT, signal.SIG_IGN)  # the exit that follows must not be interrupted again
         print(f"{command}: interrupted", file=sys.stderr)
         return 130
     except RunInterrupted as exc:

@@ -9,8 +9,25 @@ from typing import Sequence
 import matplotlib
 import matplotlib.ticker
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
+from matplotlib.figure import Figure  # noqa: E402
+
+
+class _Figures:
+    """The two pyplot calls the figures need, made without pyplot: a figure made here is never
+    registered with a GUI backend and importing isph leaves the user's backend (a notebook's)
+    as it was; ``savefig`` renders with Agg."""
+
+    @staticmethod
+    def subplots(nrows=1, ncols=1, figsize=None, **kw):
+        fig = Figure(figsize=figsize)
+        return fig, fig.subplots(nrows, ncols, **kw)
+
+    @staticmethod
+    def close(fig) -> None:
+        """Nothing to release: the figure belongs to no figure manager."""
+
+
+plt = _Figures()
 
 from .accuracy import LAYOUTS, REGIONS, AccuracyRecord, slopes  # noqa: E402
 
@@ -220,7 +237,7 @@ def plot_impact_histories(histories, ref: dict, path: Path) -> Path:
         ax.plot(ref["t"], ref["p"], "k-", lw=1.6, label="Zhou et al. 1999 (Buchner 2002, digitised)")
         ax.plot(t2, p2, "k:", lw=1.0, label="same curve, second digitisation")
         runs = sorted((h for h in histories if h[0].scheme == scheme), key=lambda h: -h[0].dx)
-        colors = plt.cm.viridis(np.linspace(0.15, 0.85, max(len(runs), 1)))
+        colors = matplotlib.colormaps["viridis"](np.linspace(0.15, 0.85, max(len(runs), 1)))
         for (m, t, p), c in zip(runs, colors):
             tg, pg = smooth(t, p, SMOOTHING)
             ax.plot(t, p, color=c, lw=0.4, alpha=0.35)
@@ -343,7 +360,7 @@ def plot_height_series(entries, slope: float, paper_peaks: dict, out_dir: Path) 
     fig, axes = plt.subplots(len(ratios), 1, figsize=(8, 2.8 * len(ratios)), squeeze=False)
     for ax, r in zip(axes[:, 0], ratios):
         es = sorted((e for e in entries if e["ratio"] == r), key=lambda e: e["n"])
-        colors = plt.cm.viridis(np.linspace(0.15, 0.85, max(len(es), 1)))
+        colors = matplotlib.colormaps["viridis"](np.linspace(0.15, 0.85, max(len(es), 1)))
         for e, c in zip(es, colors):
             tg, pg = smooth(e["t"], e["p"], SMOOTHING)
             ax.plot(e["t"], e["p"], color=c, lw=0.4, alpha=0.35)

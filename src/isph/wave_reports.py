@@ -18,8 +18,7 @@ from pathlib import Path
 
 import matplotlib
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
+from .plots import plt  # noqa: E402 (figures without pyplot: the user's backend is left alone)
 import numpy as np  # noqa: E402
 
 from .analysis.solitary import celerity, crest, moving_average, profile_error, surface_profile  # noqa: E402
