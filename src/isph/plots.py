@@ -297,7 +297,8 @@ def plot_zhou_2d_histories(runs: dict, refs: dict, path: Path) -> Path:
             ax.plot(t, p, label=labels.get(src, src), **style)
         for scheme, (_, dx, series) in runs.items():
             t, p = smooth(*series[sensor], 0.1)
-            ax.plot(t, p, label=f"isph {scheme}, dx = {dx:g} m", **_STYLE.get(scheme, {}))
+            style = {k: v for k, v in _STYLE.get(scheme, {}).items() if k not in ("marker", "ms", "markersize")}
+            ax.plot(t, p, label=f"isph {scheme}, dx = {dx:g} m", lw=1.2, **style)
         ax.set_xlim(2.0, 7.0)
         ax.set_title(sensor, fontsize=10)
         ax.set_ylabel("p / (rho g H)")
