@@ -40,3 +40,23 @@ _os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 _os.environ.setdefault("MKL_NUM_THREADS", "1")
 
 __version__ = "0.1.0"
+
+#: the public API (isph.api), imported on first use so that `import isph` and `isph --help` stay light
+__all__ = ["load_case", "case_from_dict", "builtin_cases", "run", "open_run", "RunResult", "CaseError",
+           "SimulationError", "RunDirectoryError", "__version__"]
+_API = {"load_case": "api", "case_from_dict": "api", "builtin_cases": "api", "run": "api", "open_run": "api",
+        "RunResult": "api", "CaseError": "config", "SimulationError": "errors", "RunDirectoryError": "rundir"}
+
+
+def __getattr__(name):
+    if name in _API:
+        import importlib
+
+        value = getattr(importlib.import_module(f".{_API[name]}", __name__), name)
+        globals()[name] = value
+        return value
+    raise AttributeError(f"module 'isph' has no attribute {name!r}")
+
+
+def __dir__():
+    return sorted(set(globals()) | set(__all__))

@@ -200,18 +200,21 @@ def _fastest(ps: ParticleSet) -> tuple[np.ndarray, np.ndarray]:
 
 
 def run_case(case: Case, out_dir: Path, progress: bool = True, resume: bool = False,
-             observer: Callable[[RunState], None] | None = None, overwrite: bool = False) -> dict:
+             observer: Callable[[RunState], None] | None = None, overwrite: bool = False,
+             callback: Callable | None = None) -> dict:
     """Run ``case`` to its end time in ``out_dir`` (from its checkpoint if ``resume``); returns the
     summary. Raises :class:`SimulationError` on a failed check (:class:`RunOutputError` when an
     output cannot be written), :class:`RunInterrupted` when stopped by a signal (after writing a
     checkpoint) and :class:`~isph.rundir.RunDirectoryError` when ``out_dir`` is in use by another
     run, holds a run and ``overwrite`` is not set, or holds files no isph run wrote
-    (:mod:`isph.rundir`). ``observer`` is called with the loop state after every step (the memory
+    (:mod:`isph.rundir`). ``callback(state, particles, report)`` is called after every step with the
+    loop state, the particle set and the step's report (the public API's hook: read, do not modify).
+    ``observer`` is called with the loop state after every step (the memory
     benchmark uses it)."""
     out_dir = Path(out_dir)
     with RunDirectory(out_dir) as rd:
         try:
-            return _run_in(rd, case, out_dir, progress, resume, observer, overwrite)
+            return _run_in(rd, case, out_dir, progress, resume, observer, overwrite, callback)
         except OSError as exc:
             rd_status = "interrupted" if (out_dir / checkpoint.FILE_NAME).exists() else "failed"
             try:
@@ -224,7 +227,7 @@ def run_case(case: Case, out_dir: Path, progress: bool = True, resume: bool = Fa
 
 
 def _run_in(rd: RunDirectory, case: Case, out_dir: Path, progress: bool, resume: bool,
-            observer: Callable[[RunState], None] | None, overwrite: bool) -> dict:
+            observer: Callable[[RunState], None] | None, overwrite: bool, callback: Callable | None = None) -> dict:
     case_text = dump_case(case)
     ckpt = out_dir / checkpoint.FILE_NAME
     initial = build_particles(case)
@@ -349,6 +352,8 @@ def _run_in(rd: RunDirectory, case: Case, out_dir: Path, progress: bool, resume:
                            + (f", {state.n_removed} removed" if state.n_removed else ""))
                 if observer is not None:
                     observer(state)
+                if callback is not None:
+                    callback(state, ps, report)
                 now = time.perf_counter()
                 if stop.signal is not None or (case.output.checkpoint_steps and
                                                state.n % case.output.checkpoint_steps == 0) or \

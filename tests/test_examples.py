@@ -1,0 +1,60 @@
+"""The examples in examples/ run (quick versions) and print what they promise; the public API is what
+`import isph` gives."""
+
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
+
+
+def _run(name, *args):
+    proc = subprocess.run([sys.executable, str(EXAMPLES / name), *args], capture_output=True, text=True, timeout=600)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    return proc.stdout
+
+
+def test_the_dam_break_example_runs_and_compares_with_martin_moyce(tmp_path):
+    out = _run("dam_break.py", str(tmp_path / "run"), "--quick")
+    assert "steps in" in out and "(Martin & Moyce 1.11)" in out
+    # the front at T = 0.84 is within 25% of the table (the model runs ahead of the gate-released column)
+    line = next(ln for ln in out.splitlines() if ln.startswith("T = 0.84"))
+    z = float(line.split("Z =")[1].split("(")[0])
+    assert 1.22 <= z <= 1.22 * 1.25
+    text = _run("read_snapshots.py", str(tmp_path / "run"))
+    assert "fluid particles in both" in text and "mean travel" in text
+
+
+def test_the_custom_probe_example_gets_the_particles_after_every_step(tmp_path):
+    out = _run("custom_probe.py", str(tmp_path / "run"), "--quick")
+    steps = int(out.split(" steps;")[0])
+    assert steps > 100 and "kinetic energy" in out
+
+
+def test_the_sweep_example_runs_every_combination(tmp_path):
+    out = _run("sweep.py", str(tmp_path), "--quick")
+    rows = [ln for ln in out.splitlines()[1:] if ln.strip()]
+    assert len(rows) == 4 and {r.split()[0] for r in rows} == {"c1ki", "sph"}
+
+
+def test_import_isph_gives_the_api_lazily():
+    code = ("import sys, isph; assert 'isph.simulation' not in sys.modules; "
+            "c = isph.load_case('still_tank', ['resolution.dx=0.05', 'time.t_end=0.01']); "
+            "print(type(c).__name__, callable(isph.run), isph.CaseError.__name__, 'isph.simulation' in sys.modules)")
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+    assert proc.returncode == 0, proc.stderr
+    assert proc.stdout.split() == ["Case", "True", "CaseError", "False"]
+
+
+def test_the_api_runs_a_case_and_returns_its_probes_as_a_dataframe(tmp_path):
+    import isph
+
+    result = isph.run(isph.load_case("still_tank", ["resolution.dx=0.05", "time.t_end=0.01"]), tmp_path / "r")
+    frame = result.probes
+    assert frame.index.name == "t" and list(frame.columns) == ["P_bed", "G_mid"]
+    assert result.probe_units["P_bed"] == "Pa" and result.summary["status"] == "completed"
+    assert isph.open_run(tmp_path / "r").summary == result.summary
+    with pytest.raises(isph.RunDirectoryError):
+        isph.run("still_tank", tmp_path / "r")
