@@ -11,7 +11,7 @@ from hypothesis import HealthCheck, example, given, settings
 from hypothesis import strategies as st
 
 from isph.cases import _case_files
-from isph.config import REQUIRED, Case, CaseError, _SECTION_TYPES, load_case_file
+from isph.config import _SECTION_TYPES, REQUIRED, Case, CaseError, load_case_file
 from isph.initial_state import build_particles
 
 BASE = tomllib.loads(_case_files()["dam_break"].read_text())

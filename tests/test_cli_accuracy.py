@@ -48,7 +48,8 @@ def test_bad_option_values_get_one_line_errors_naming_the_option(tmp_path, argv,
 def test_out_must_not_be_a_file(tmp_path):
     f = tmp_path / "file.txt"
     f.write_text("x")
-    proc = subprocess.run([sys.executable, "-m", "isph.cli", "accuracy", "--out", str(f)], capture_output=True, text=True)
+    proc = subprocess.run([sys.executable, "-m", "isph.cli", "accuracy", "--out", str(f)], capture_output=True,
+                          text=True)
     assert proc.returncode == 2 and "is not a directory" in proc.stderr
 
 

@@ -1,9 +1,10 @@
 """The case schema: every problem reported at once, naming its key; overrides; TOML round trip."""
 
+import tomllib
+
 import pytest
 
 from isph.config import CaseError, apply_overrides, case_from_dict, dump_case, schema_rows
-import tomllib
 
 BASE = {"name": "c", "resolution": {"dx": 0.01}, "time": {"t_end": 1.0, "dt": 1e-3},
         "walls": [{"name": "tank", "points": [[0, 1], [0, 0], [1, 0], [1, 1]]}],

@@ -1,14 +1,12 @@
 """Free-surface detection on a flat lattice (docs/method.md §5.4 calibration)."""
 
 import numpy as np
+import pytest
 
 from isph.config import case_from_dict
 from isph.initial_state import build_particles
 from isph.operators import Stencil
 from isph.stepping import Model
-
-
-import pytest
 
 
 @pytest.mark.parametrize("detector", ["mpam", "density"])

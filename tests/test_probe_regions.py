@@ -93,7 +93,8 @@ def test_circle_and_ellipse_regions_in_a_case():
 @pytest.mark.parametrize("region, message", [
     ({"shape": "circle", "centre": [0.5, 0.3]}, r"fluid\[0\]\.radius: a circle needs its radius"),
     ({"shape": "ellipse", "semi_axes": [0.1, 0.1]}, r"fluid\[0\]\.centre: the ellipse needs its centre"),
-    ({"shape": "ellipse", "centre": [0.5, 0.3], "semi_axes": [0.1, 0.0]}, r"semi_axes: \[0\.1, 0\.0\] must both be > 0"),
+    ({"shape": "ellipse", "centre": [0.5, 0.3], "semi_axes": [0.1, 0.0]},
+     r"semi_axes: \[0\.1, 0\.0\] must both be > 0"),
     ({"shape": "circle", "centre": [0.5, 0.3], "radius": 0.004}, r"thinner than one particle spacing"),
 ])
 def test_round_regions_need_their_keys(region, message):

@@ -1,10 +1,9 @@
 """No safety net acts silently: summary.json and the final line count how often each fired
 (issue 14, point 6)."""
 
+import json
 import subprocess
 import sys
-
-import json
 
 from isph.cases import load_case
 from isph.simulation import run_case

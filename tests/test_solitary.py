@@ -8,7 +8,7 @@ import pytest
 
 from isph.analysis.solitary import celerity, crest, profile_error, surface_profile
 from isph.cases import load_case
-from isph.config import CaseError, case_from_dict
+from isph.config import CaseError
 from isph.initial_state import build_particles
 from isph.motion import GoringSolitary
 from isph.probes import ProbeSet

@@ -2,12 +2,11 @@
 extrapolated wall rows, dry walls out of the divergence, shifting with the largest speed."""
 
 import numpy as np
+from test_still_water import run
 
 from isph.collisions import collide
 from isph.config import case_from_dict
 from isph.operators import Stencil
-
-from test_still_water import run
 
 DX = 0.02
 

@@ -15,8 +15,7 @@ import pytest
 
 from isph.cases import load_case
 from isph.study import StudyError, is_finished, load_study, resolve_cases, study_from_dict
-from isph.study_reports import (_normalised, first_crossing, impact_metrics, relative_l2, smooth,
-                                zhou_reference)
+from isph.study_reports import _normalised, first_crossing, impact_metrics, relative_l2, smooth, zhou_reference
 
 TINY = Path(__file__).parent / "data" / "tiny_study.toml"
 

@@ -110,7 +110,8 @@ def main(argv=None) -> int:
             print(f"pair {k + 1} ratio (PySPH / isph, loop time) {ratios[-1]:.2f}", flush=True)
     print(f"ratio (PySPH / isph) over {args.pairs} alternating pairs, dam break dx = {args.dx:.5g} m to t = "
           f"{args.t_end:g} s, {args.threads} thread(s): median {statistics.median(ratios):.2f} (pairs: "
-          + ", ".join(f"{r:.2f}" for r in ratios) + f"); median loop s: PySPH {statistics.median(loops['pysph sisph']):.1f}, "
+          + ", ".join(f"{r:.2f}" for r in ratios)
+          + f"); median loop s: PySPH {statistics.median(loops['pysph sisph']):.1f}, "
           f"isph {statistics.median(loops['isph']):.1f}")
     return 0
 

@@ -36,7 +36,8 @@ Run it from this folder with that environment's python, e.g.::
         --dx 0.00833 --tf 0.1 --disable-output -q -d /tmp/pysph_runs/iisph_60
 
 For iisph at a fixed step add ``--timestep 3.05e-4 --no-adaptive-timestep``
-(its adaptive step diverges at dx = 0.00408; see RESULTS.md).  Add ``--openmp`` (with ``OMP_NUM_THREADS=2 OMP_WAIT_POLICY=PASSIVE``) for
+(its adaptive step diverges at dx = 0.00408; see RESULTS.md).  Add ``--openmp``
+(with ``OMP_NUM_THREADS=2 OMP_WAIT_POLICY=PASSIVE``) for
 threads.  The first run of a configuration compiles it (cached in ~/.pysph);
 ``setup_s`` in the RESULT line shows how long setup took.
 """
@@ -47,9 +48,8 @@ import sys
 import time
 
 import numpy as np
-from compyle.config import get_config
-
 import pysph.examples.dam_break_2d as db
+from compyle.config import get_config
 from pysph.base.utils import get_particle_array
 from pysph.tools.geometry import get_2d_tank
 

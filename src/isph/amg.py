@@ -25,10 +25,9 @@ AMG methods (``solver.ppe.amg``) are a registry of pyamg set-ups: ``ruge_stuben`
 
 from __future__ import annotations
 
+import warnings
 from dataclasses import dataclass
 from typing import Callable
-
-import warnings
 
 import numba
 import numpy as np
@@ -434,7 +433,8 @@ def bicgstab_amg(A: sp.csr_matrix, b: np.ndarray, x0: np.ndarray, hierarchy: Hie
         raise ValueError(f"hierarchy of {hierarchy.sizes[0]} unknowns for a matrix of {A.shape[0]}")
     x = np.array(x0, dtype=np.float64, copy=True)
     h = hierarchy
-    its, res = _bicgstab(A.indptr.astype(np.int64, copy=False), A.indices.astype(np.int32, copy=False), A.data, np.ascontiguousarray(b, float),
+    its, res = _bicgstab(A.indptr.astype(np.int64, copy=False), A.indices.astype(np.int32, copy=False), A.data,
+                         np.ascontiguousarray(b, float),
                          x, float(rtol), int(maxiter), h.n_levels, h.sizes, h.vec_start, *h.a, *h.p, *h.r,
                          h.blocks, h.block_start, h.lu, h.piv, int(sweeps))
     return x, int(its), float(res)
@@ -445,7 +445,8 @@ def vcycle(A: sp.csr_matrix, hierarchy: Hierarchy, rhs: np.ndarray, sweeps: int 
     h = hierarchy
     total = int(h.vec_start[h.n_levels])
     out = np.empty(A.shape[0])
-    _vcycle(A.indptr.astype(np.int64, copy=False), A.indices.astype(np.int32, copy=False), A.data, np.ascontiguousarray(rhs, float), out,
+    _vcycle(A.indptr.astype(np.int64, copy=False), A.indices.astype(np.int32, copy=False), A.data,
+            np.ascontiguousarray(rhs, float), out,
             h.n_levels, h.sizes, h.vec_start, *h.a, *h.p, *h.r, h.blocks, h.block_start, h.lu, h.piv, int(sweeps),
             np.zeros(total), np.zeros(total), np.zeros(total), np.zeros(total))
     return out

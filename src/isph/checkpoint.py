@@ -126,7 +126,8 @@ def load(path: Path, case_text: str) -> tuple[ParticleSet, RunState, dict | None
 def _unpack(meta: dict, arrays: dict) -> tuple[ParticleSet, RunState, dict | None]:
     ps = ParticleSet(**{name: arrays[f"ps_{name}"] for name in _ARRAYS}, n_fluid=int(meta["n_fluid"]),
                      n_wall=int(meta["n_wall"]))
-    state = RunState(t=meta["t"], n=meta["n"], speed=meta["speed"], speed_body=meta["speed_body"], probe_next=meta["probe_next"],
+    state = RunState(t=meta["t"], n=meta["n"], speed=meta["speed"], speed_body=meta["speed_body"],
+                     probe_next=meta["probe_next"],
                      snapshot_next=meta["snapshot_next"], probe_rows=meta["probe_rows"],
                      snapshots=[tuple(s) for s in meta["snapshots"]], iterations_sum=meta["iterations_sum"],
                      iterations_max=meta["iterations_max"], solves_sum=meta["solves_sum"], dt_min=meta["dt_min"],

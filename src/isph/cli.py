@@ -19,15 +19,18 @@ from .errors import RunInterrupted, RunOutputError
 EXIT_USAGE = 2
 
 #: one line per command, for `isph --help`
-_HELP = {'accuracy': "gradient-accuracy study of the paper's section 4 (all schemes, uniform and random nodes)", 'bench': 'time the building blocks (neighbour search, gradient schemes) and the solver',
-         'cases': 'list the built-in cases',
-         'check': 'validate a case (built-in name or TOML file) without running it',
-         'run': 'run a case, or resume an interrupted run',
-         'plot': 'figures of run directories (probe series, pressure snapshots, Martin & Moyce)',
-         'validate': 'run a built-in case and compare it with its reference',
-         'studies': 'list the built-in studies',
-         'study': 'run a study: a grid of runs (case x scheme x resolution) in parallel, then its report',
-         'schema': 'print the case format as JSON Schema (for editors that validate case files)'}
+_HELP = {
+    'accuracy': "gradient-accuracy study of the paper's section 4 (all schemes, uniform and random nodes)",
+    'bench': 'time the building blocks (neighbour search, gradient schemes) and the solver',
+    'cases': 'list the built-in cases',
+    'check': 'validate a case (built-in name or TOML file) without running it',
+    'run': 'run a case, or resume an interrupted run',
+    'plot': 'figures of run directories (probe series, pressure snapshots, Martin & Moyce)',
+    'validate': 'run a built-in case and compare it with its reference',
+    'studies': 'list the built-in studies',
+    'study': 'run a study: a grid of runs (case x scheme x resolution) in parallel, then its report',
+    'schema': 'print the case format as JSON Schema (for editors that validate case files)',
+}
 
 
 class UserError(Exception):
@@ -153,7 +156,8 @@ def _cmd_accuracy(args) -> int:
     print(format_table(records))
     used = {k: v for k, v in fallbacks.items() if v}
     if used:
-        print("\nrank-deficient stencils that used a fallback row (SFDI, else standard SPH) (scheme, layout, N: count):")
+        print("\nrank-deficient stencils that used a fallback row (SFDI, else standard SPH) "
+              "(scheme, layout, N: count):")
         for (s, layout, n), count in sorted(used.items()):
             print(f"  {s}, {layout}, {n}: {count}")
     else:
@@ -202,11 +206,15 @@ def _add_bench(sub) -> None:
 
 def _cmd_bench(args) -> int:
     import json
-
     from dataclasses import asdict
 
     from .bench import (
-        bench_gradients, bench_neighbours, bench_solver, environment, format_records, format_solver_records,
+        bench_gradients,
+        bench_neighbours,
+        bench_solver,
+        environment,
+        format_records,
+        format_solver_records,
         records_as_dicts,
     )
 
@@ -288,7 +296,8 @@ def _add_run(sub) -> None:
     p.add_argument("--out", type=_output_dir, default=None, help="run directory (created if missing)")
     p.add_argument("--resume", type=_output_dir, default=None, metavar="DIR",
                    help="continue the run in DIR (its case.toml and checkpoint.npz) instead of starting one")
-    p.add_argument("--scheme", choices=list(SCHEMES), default=None, help="pressure-gradient scheme (overrides the case)")
+    p.add_argument("--scheme", choices=list(SCHEMES), default=None,
+                   help="pressure-gradient scheme (overrides the case)")
     p.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
                    help="override a key of the case, e.g. --set time.t_end=0.5 (repeatable)")
     p.add_argument("--overwrite", action="store_true",
@@ -398,8 +407,8 @@ def _add_plot(sub) -> None:
 
 def _cmd_plot(args) -> int:
     from .config import load_case_file
-    from .plots import plot_martin_moyce, plot_run
     from .io import read_probes
+    from .plots import plot_martin_moyce, plot_run
 
     for run_dir in args.run_dirs:
         if not (run_dir / "probes.csv").exists() or not (run_dir / "snapshots.pvd").exists():
@@ -541,7 +550,8 @@ def _add_study(sub) -> None:
                      "in parallel through dask.distributed (a local cluster with one worker per core, or "
                      "--scheduler), skipping runs that finished before (an interrupted study picks up where it "
                      "stopped). Then collect DIR/runs.csv and DIR/series.csv and write the study's tables, "
-                     "figures and DIR/report.md. Exit status 1 if a run failed or a check of the report missed its tolerance."),
+                     "figures and DIR/report.md. Exit status 1 if a run failed or a check of the report missed its "
+                     "tolerance."),
     )
     p.add_argument("study", metavar="STUDY_OR_FILE", help="a built-in study name or a study TOML file")
     p.add_argument("--out", type=_output_dir, required=True, help="study directory (created if missing)")

@@ -119,8 +119,8 @@ class PPE:
                          "eq. (13) with the kernel-gradient correction, exact for linear velocity fields (also on "
                          "strained lattices)", choices=("sph", "consistent"))
     laplacian: str = _f("corrected", "str", "", "corrected = eq. (15) made exact for linear fields where the "
-                        "support is truncated; corrected_near_surface = only next to the free surface; shao_lo = eq. (15) "
-                        "as published", choices=("corrected", "corrected_near_surface", "shao_lo"))
+                        "support is truncated; corrected_near_surface = only next to the free surface; "
+                        "shao_lo = eq. (15) as published", choices=("corrected", "corrected_near_surface", "shao_lo"))
 
 
 @dataclass(frozen=True)

@@ -15,11 +15,16 @@ from scipy.spatial import cKDTree
 
 from .config import Case, CaseError
 from .geometry import (
-    assign_owners, fill_ellipse, fill_polygon, fill_rectangle, remove_close, segment_normals, signed_distance_to_walls,
+    assign_owners,
+    fill_ellipse,
+    fill_polygon,
+    fill_rectangle,
+    remove_close,
+    segment_normals,
+    signed_distance_to_walls,
     wall_particles,
 )
 from .particles import ParticleSet
-
 
 #: the most particles a case may create (about 4 kB of memory each in a run, docs/robustness.md: some 20 GB)
 MAX_PARTICLES = 5_000_000

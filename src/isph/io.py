@@ -16,7 +16,6 @@ import numpy as np
 
 from .particles import ParticleSet
 
-
 #: point arrays of every snapshot: name -> (meaning, unit); docs/outputs.md lists them
 SNAPSHOT_FIELDS = {
     "id": ("stable particle id, kept through removals and checkpoints", "-"),
@@ -285,9 +284,8 @@ def read_probes(run_dir: Path) -> tuple[list[str], np.ndarray]:
 
 def read_pvd(run_dir: Path) -> list[tuple[float, Path]]:
     """(time, .vtu path) of every frame listed in ``run_dir/snapshots.pvd``."""
-    import xml.etree.ElementTree as ET
-
     import warnings
+    import xml.etree.ElementTree as ET
 
     from .errors import RunWarning
 

@@ -111,7 +111,8 @@ class ParticleSet:
         u[:nf] = fluid_u
         p = np.zeros(n)
         p[:nf] = fluid_p
-        kind = np.concatenate([np.full(nf, Kind.FLUID), np.full(nw, Kind.WALL), np.full(nd, Kind.DUMMY)]).astype(np.int8)
+        kind = np.concatenate([np.full(nf, Kind.FLUID), np.full(nw, Kind.WALL),
+                               np.full(nd, Kind.DUMMY)]).astype(np.int8)
         normal = np.zeros((n, 2))
         normal[nf:nf + nw] = wall_normal
         wid = np.full(n, -1, dtype=np.int64)

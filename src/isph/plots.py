@@ -8,7 +8,6 @@ from typing import Sequence
 
 import matplotlib
 import matplotlib.ticker
-
 from matplotlib.figure import Figure  # noqa: E402
 
 
@@ -226,8 +225,8 @@ def plot_impact_histories(histories, ref: dict, path: Path) -> Path:
     one curve per resolution, over Buchner's curve. ``histories``: (metrics, t*, p*) per run."""
     import numpy as np
 
-    from .reference import buchner_pressure
     from .analysis.signals import smooth
+    from .reference import buchner_pressure
     from .study_reports import SMOOTHING
 
     schemes = list(dict.fromkeys(m.scheme for m, _, _ in histories))
@@ -314,7 +313,6 @@ def plot_snapshot_panels(run_dir: Path, times, time_unit: float, pressure_unit: 
     """Paper Fig. 7: the snapshots nearest the non-dimensional ``times`` (t / time_unit), fluid
     coloured by p / pressure_unit on one scale; a time the run did not reach is marked so."""
     import meshio
-    import numpy as np
 
     from .io import read_pvd
 

@@ -42,7 +42,7 @@ from .particles import ParticleSet
 from .pressure import PressureSolveError
 from .probes import ProbeSet
 from .progress import Progress
-from .rundir import RunDirectory, RunDirectoryError, data_files, describe_os_error
+from .rundir import RunDirectory, data_files, describe_os_error
 from .stepping import Model, StageTimer, step
 
 #: how many particles a failure message names

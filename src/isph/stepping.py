@@ -33,10 +33,15 @@ from .pressure import PressureSolver, SolveReport
 from .shifting import shift_particles
 from .tension import TensionRelease
 from .walls import (
-    divergence_velocity, dry_walls, dummy_pressure_offset, fill_dummy_pressure, keep_off_walls, pressure_stencil,
-    wall_fluid_reference, wall_neumann_rhs,
+    divergence_velocity,
+    dry_walls,
+    dummy_pressure_offset,
+    fill_dummy_pressure,
+    keep_off_walls,
+    pressure_stencil,
+    wall_fluid_reference,
+    wall_neumann_rhs,
 )
-
 
 #: a fluid particle with fewer neighbours than this (any kind, within the kernel support) is spray
 #: for the time-step control: an isolated drop in ballistic flight (a full support holds about 21)

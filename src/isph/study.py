@@ -17,7 +17,8 @@ own study is a file of the same form (docs/studies.md)::
 Each run writes a normal run directory ``OUT/runs/<run id>``. A run is *finished* when its
 ``summary.json`` exists (written last, atomically) and its ``case.toml`` is the run's resolved
 case; a study started again skips finished runs and continues the runs that were in flight from
-their checkpoints (or starts them again if they had none). The probe series of all runs are collected into ``OUT/series.csv``
+their checkpoints (or starts them again if they had none). The probe series of all runs are collected into
+``OUT/series.csv``
 (one row per run, time and probe) and the runs into ``OUT/runs.csv``.
 """
 

@@ -38,7 +38,8 @@ class TensionRelease:
 
     def __init__(self, rule: str = "carry", passes: int = 2, tolerance: float = 0.0):
         if rule not in TENSION_RELEASE_RULES:
-            raise ValueError(f"unknown tension release rule {rule!r}; expected one of {', '.join(TENSION_RELEASE_RULES)}")
+            raise ValueError(f"unknown tension release rule {rule!r}; expected one of "
+                             f"{', '.join(TENSION_RELEASE_RULES)}")
         self.rule = rule
         self.passes = passes
         self.tolerance = tolerance  # Pa

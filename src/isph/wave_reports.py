@@ -16,15 +16,15 @@ from __future__ import annotations
 import math
 from pathlib import Path
 
-import matplotlib
-
-from .plots import plt  # noqa: E402 (figures without pyplot: the user's backend is left alone)
 import numpy as np  # noqa: E402
 
 from .analysis.solitary import celerity, crest, moving_average, profile_error, surface_profile  # noqa: E402
 from .config import Case  # noqa: E402
 from .motion import GoringSolitary  # noqa: E402
-from .plots import _save  # noqa: E402
+from .plots import (
+    _save,  # noqa: E402
+    plt,  # noqa: E402 (figures without pyplot: the user's backend is left alone)
+)
 from .study_reports import Report, ReportCheck, _checks_markdown, _fmt, _md_table, _probe, _runs, _write_csv  # noqa
 
 #: the paper's profile-error time (Fig. 11)
@@ -315,7 +315,8 @@ def report_solitary_impact(study, cases: dict[str, Case], out_dir: Path) -> Repo
         entries.append((run.run_id, case, run_dir, m))
     entries.sort(key=lambda e: e[3]["angle"])
     header = ["run", "wall angle (deg)", "Set1 incident (m)", "Set2 incident (m)", "Set2 reflected (m)",
-              "at t (s)", "P1 peak (Pa)", "P2 peak (Pa)", "P1 / P2 single-sample max (Pa)", "max run-up level (m)", "run-up R = level - d (m)",
+              "at t (s)", "P1 peak (Pa)", "P2 peak (Pa)", "P1 / P2 single-sample max (Pa)", "max run-up level (m)",
+              "run-up R = level - d (m)",
               "R / H", "wall s"]
     rows = []
     for run_id, case, run_dir, m in entries:
@@ -324,7 +325,8 @@ def report_solitary_impact(study, cases: dict[str, Case], out_dir: Path) -> Repo
         rows.append([run_id, f"{m['angle']:g}", _fmt(s1.get("incident"), ".4f"), _fmt(s2.get("incident"), ".4f"),
                      _fmt(s2.get("reflected"), ".4f"), _fmt(s2.get("t_reflected"), ".2f"),
                      _fmt(m.get("P1", {}).get("peak"), ".0f"), _fmt(m.get("P2", {}).get("peak"), ".0f"),
-                     _fmt(m.get("P1", {}).get("raw_peak"), ".0f") + " / " + _fmt(m.get("P2", {}).get("raw_peak"), ".0f"),
+                     _fmt(m.get("P1", {}).get("raw_peak"), ".0f") + " / "
+                     + _fmt(m.get("P2", {}).get("raw_peak"), ".0f"),
                      _fmt(ru.get("max"), ".3f"), _fmt(ru.get("R"), ".3f"),
                      _fmt(ru.get("R", math.nan) / m["H"], ".2f"), _fmt(m["wall"], ".0f")])
     rep.tables.append(_write_csv(out_dir / "solitary_impact.csv", header, rows))
@@ -335,8 +337,8 @@ def report_solitary_impact(study, cases: dict[str, Case], out_dir: Path) -> Repo
         rep.checks.append(ReportCheck("reflected crest at Set2: 120-deg wall lower than 90-deg (ratio 120/90)",
                                       r120 / r90, 1.0, bool(r120 < r90), f"{r120:.4f} m against {r90:.4f} m"))
     if entries:
-        rep.figures.append(plot_impact_series(entries, ["Set1", "Set2"], "eta / H", lambda c: _piston_law(c).wave_height,
-                                              out_dir / "impact_gauges.png"))
+        rep.figures.append(plot_impact_series(entries, ["Set1", "Set2"], "eta / H",
+                                              lambda c: _piston_law(c).wave_height, out_dir / "impact_gauges.png"))
         rep.figures.append(plot_impact_series(entries, ["P1", "P2"], "p_dyn (kPa)", lambda c: 1000.0,
                                               out_dir / "impact_pressures.png"))
         rep.figures.append(plot_impact_series(entries, ["runup"], "level (m)", lambda c: 1.0,
