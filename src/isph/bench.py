@@ -244,9 +244,11 @@ def bench_run(runs=RUNS, out_dir: Path | None = None, progress: bool = True) -> 
     out = []
     with tempfile.TemporaryDirectory() as tmp:
         base = Path(out_dir) if out_dir is not None else Path(tmp)
-        run_case(load_case("dam_break", ["resolution.dx=0.05", "time.t_end=0.02"]), base / "warmup", progress=False)
+        # the benchmark owns its run directories: a second `isph bench run --out DIR` replaces them
+        run_case(load_case("dam_break", ["resolution.dx=0.05", "time.t_end=0.02"]), base / "warmup", progress=False,
+                 overwrite=True)
         for k, (label, name, sets) in enumerate(runs):
-            summary = run_case(load_case(name, sets), base / f"run{k}", progress=progress)
+            summary = run_case(load_case(name, sets), base / f"run{k}", progress=progress, overwrite=True)
             stages = summary["stage_seconds"]
             total = sum(stages.values())
             out.append(RunBenchRecord(
@@ -308,5 +310,6 @@ def bench_memory(n_target: int = 100_000, steps: int = 2000, every: int = 200, o
             samples.append(MemorySample(state.n, *_memory_mb()))
 
     with tempfile.TemporaryDirectory() as tmp:
-        summary = run_case(case, Path(out_dir) if out_dir else Path(tmp), progress=progress, observer=observe)
+        summary = run_case(case, Path(out_dir) if out_dir else Path(tmp), progress=progress, observer=observe,
+                           overwrite=True)
     return summary, samples

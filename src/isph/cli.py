@@ -15,6 +15,7 @@ from typing import Sequence
 
 from . import __version__
 from .errors import RunInterrupted, RunOutputError
+from .rundir import RunDirectoryError
 
 EXIT_USAGE = 2
 
@@ -717,6 +718,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     except RunOutputError as exc:
         print(f"{command}: {exc}", file=sys.stderr)
         return 1
+    except RunDirectoryError as exc:  # any command that writes a run (bench, study workers, ...)
+        print(f"{command}: error: {exc}", file=sys.stderr)
+        return EXIT_USAGE
     except BrokenPipeError:  # output piped into `head` and the like: stop quietly, as SIGPIPE would
         sys.stderr.close()
         return 141

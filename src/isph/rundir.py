@@ -52,12 +52,12 @@ def data_files(case) -> dict[str, str]:
 
 
 def describe_os_error(exc: OSError) -> str:
-    """One line for a failed file operation, naming the file."""
+    """One line for a failed file operation, naming the file ("Permission denied: DIR/probes.csv")."""
     what = exc.strerror or str(exc)
     where = f" {exc.filename}" if exc.filename else ""
-    if exc.errno == errno.ENOSPC:
+    if exc.errno in (errno.ENOSPC, errno.EDQUOT):
         return f"no space left on the device writing{where}"
-    return f"cannot write{where}: {what}"
+    return f"{what}:{where}" if where else what
 
 
 def _now() -> str:
