@@ -18,15 +18,15 @@ $(STAMP): pyproject.toml
 venv: $(STAMP)
 
 run: $(STAMP)
-	$(BIN)/isph run dam_break --out $(RUN_DIR) $(RUN_SET)
+	$(BIN)/isph run dam_break --out $(RUN_DIR) $(RUN_SET) --overwrite
 	$(BIN)/isph plot $(RUN_DIR)
 	@echo "results: $(RUN_DIR)/probes.csv, $(RUN_DIR)/summary.json, $(RUN_DIR)/snapshots.pvd (ParaView); plots: $(RUN_DIR)/plots"
 
 # long validation runs (docs/validation.md): still tank and the dam break at the paper's resolution
 validate: $(STAMP)
 	@status=0; \
-	$(BIN)/isph validate still_tank --out runs/validate/still_tank || status=1; \
-	$(BIN)/isph validate dam_break --out runs/validate/dam_break || status=1; \
+	$(BIN)/isph validate still_tank --out runs/validate/still_tank --overwrite || status=1; \
+	$(BIN)/isph validate dam_break --out runs/validate/dam_break --overwrite || status=1; \
 	exit $$status
 
 # the paper's section-5.1 pressure studies (docs/validation.md), in parallel on all cores
