@@ -187,30 +187,11 @@ def test_non_finite_values_are_caught_the_step_they_appear(tmp_path, monkeypatch
     assert text.startswith("step 3, t = 0.003 s: non-finite values") and "particles 4 at (" in text
 
 
-SPILL = """
-name = "spill"
-[resolution]
-dx = 0.05
-[time]
-t_end = 0.8
-dt = 1e-3
-cfl = 0.2
-[[walls]]
-name = "bed"
-points = [[0.0, 1.0], [0.0, 0.0], [1.0, 0.0]]
-[[fluid]]
-name = "column"
-min = [0.0, 0.0]
-max = [0.5, 0.5]
-"""
-
-
-def test_fluid_that_falls_off_the_bed_is_removed_and_counted(tmp_path):
+def test_fluid_that_falls_off_the_bed_is_removed_and_counted(tmp_path, spill_case_file):
     from isph.config import load_case_file
     from isph.simulation import run_case
 
-    (tmp_path / "spill.toml").write_text(SPILL)
-    summary = run_case(load_case_file(tmp_path / "spill.toml"), tmp_path / "run", progress=False)
+    summary = run_case(load_case_file(spill_case_file), tmp_path / "run", progress=False)
     assert summary["status"] == "completed"
     assert summary["n_removed"] > 0
     assert summary["n_fluid"] + summary["n_removed"] == 10 * 10

@@ -216,24 +216,8 @@ def test_the_progress_of_a_run_logged_to_a_file_is_a_line_every_few_percent(tmp_
     assert any("(100%)" in ln for ln in lines)
 
 
-def test_removed_fluid_is_named_on_the_final_line(tmp_path):
-    spill = tmp_path / "spill.toml"
-    spill.write_text("""
-name = "spill"
-[resolution]
-dx = 0.05
-[time]
-t_end = 0.8
-dt = 1e-3
-cfl = 0.2
-[[walls]]
-name = "bed"
-points = [[0.0, 1.0], [0.0, 0.0], [1.0, 0.0]]
-[[fluid]]
-name = "column"
-min = [0.0, 0.0]
-max = [0.5, 0.5]
-""")
+def test_removed_fluid_is_named_on_the_final_line(tmp_path, spill_case_file):
+    spill = spill_case_file
     proc = subprocess.run(_argv("run", str(spill), "--out", str(tmp_path / "run"), "--quiet"),
                           capture_output=True, text=True)
     assert proc.returncode == 0, proc.stderr

@@ -16,7 +16,8 @@ def test_the_summary_counts_every_safety_net_of_a_dam_break(tmp_path):
                          "shift_max_dx"}
     # the surge hits the far wall at 0.45 s: particles near the surface are released from tension
     assert nets["tension_released"] > 0
-    assert nets["collisions_damped"] >= 0 and nets["wall_guard_moves"] >= 0
+    # the collision rule acts in the impact's jet (tens of thousands of particle-steps at 60 x 120)
+    assert nets["collisions_damped"] > 0
     # shifting is on: it moved particles, never more than its cap (0.2 dx by default)
     assert 0.0 < nets["shift_mean_dx"] <= nets["shift_max_dx"] <= 0.2 + 1e-12
     assert json.loads((tmp_path / "summary.json").read_text())["safety_nets"] == nets

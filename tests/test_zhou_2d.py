@@ -51,8 +51,9 @@ def test_the_reference_against_itself_has_no_error_and_a_scaled_copy_is_off_by_t
         assert low.mean_35 == pytest.approx(0.8 * ref.mean_35) and low.error == pytest.approx(0.2, abs=0.02)
         late = sensor_metrics(t + 0.5, p, t, p, s)
         assert late.rise - ref.rise == pytest.approx(0.5, abs=0.05)
-    assert relative_l2_uniform([0, 1], [1, 1], [0, 10], [1, 1], (2.0, 3.0)) != relative_l2_uniform(
-        [0, 10], [1, 1], [0, 10], [1, 1], (2.0, 3.0))  # a series that ends early has no error: NaN
+    # a series that ends before the window has no error (NaN), one that covers it has 0 against itself
+    assert math.isnan(relative_l2_uniform([0, 1], [1, 1], [0, 10], [1, 1], (2.0, 3.0)))
+    assert relative_l2_uniform([0, 10], [1, 1], [0, 10], [1, 1], (2.0, 3.0)) == 0.0
 
 
 def _fake_runs(tmp_path, scale_of_dx):

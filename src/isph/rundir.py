@@ -7,7 +7,8 @@ checkpoint.npz, ...) and two files of its own:
   second run (or resume) into it is refused while the first is alive; the kernel drops the lock
   when the process ends, however it ends (SIGKILL included), so a lock never goes stale.
 * ``isph-run.json`` - the manifest: which case ran, when, the SHA-256 of the data files the case
-  reads (a ``time_series`` motion CSV), the run's status, and every file the run wrote. Starting
+  reads (a ``time_series`` motion CSV), and every file the run wrote (the run's status is read
+  from its files: a checkpoint, summary.json). Starting
   again over a finished or interrupted run (``--overwrite``) deletes exactly the files listed
   there; a directory whose outputs carry no manifest (a user's own ``case.toml``, an older run) is
   never overwritten.
@@ -212,7 +213,7 @@ class RunDirectory:
                 raise RunDirectoryError(f"{self.path} holds {self._listing(foreign)}, which the previous run did not "
                                         "record; isph will not delete them: move them or choose another --out")
             old = list(self.manifest.get("files", []))
-        self.manifest = {"writer": f"isph {__version__}", "case": case_name, "started": _now(), "status": "running",
+        self.manifest = {"writer": f"isph {__version__}", "case": case_name, "started": _now(),
                          "data_files": data, "files": old}
         self._write_manifest()
         if old:
@@ -227,7 +228,7 @@ class RunDirectory:
             return
         files = [n for n in OUTPUT_NAMES if (self.path / n).is_file()]
         files += sorted(str(p.relative_to(self.path)) for p in (self.path / "snapshots").glob("frame_*.vtu"))
-        self.manifest = {"writer": f"isph {__version__}", "case": case_name, "started": _now(), "status": "running",
+        self.manifest = {"writer": f"isph {__version__}", "case": case_name, "started": _now(),
                          "data_files": data, "files": files}
         self._write_manifest()
 
@@ -283,11 +284,6 @@ class RunDirectory:
         self.manifest["files"] = [f for f in self.manifest.get("files", []) if f not in names]
         self._write_manifest()
 
-    def set_status(self, status: str) -> None:
-        if self.manifest is not None:
-            self.manifest["status"] = status
-            self.manifest["updated"] = _now()
-            self._write_manifest()
 
 
 def record_plots(run_dir: Path, paths) -> None:

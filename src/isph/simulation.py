@@ -216,13 +216,8 @@ def run_case(case: Case, out_dir: Path, progress: bool = True, resume: bool = Fa
         try:
             return _run_in(rd, case, out_dir, progress, resume, observer, overwrite, callback)
         except OSError as exc:
-            rd_status = "interrupted" if (out_dir / checkpoint.FILE_NAME).exists() else "failed"
-            try:
-                rd.set_status(rd_status)
-            except OSError:
-                pass
-            hint = f"; free space and continue with `isph run --resume {out_dir}`" if rd_status == "interrupted" \
-                else ""
+            hint = f"; free space and continue with `isph run --resume {out_dir}`" \
+                if (out_dir / checkpoint.FILE_NAME).exists() else ""
             raise RunOutputError(f"{describe_os_error(exc)}; the run stopped{hint}") from None
 
 
@@ -258,7 +253,6 @@ def _run_in(rd: RunDirectory, case: Case, out_dir: Path, progress: bool, resume:
                           stacklevel=3)
             state.snapshots = [e for e in state.snapshots if e[1] not in missing]
         snapshots = SnapshotSeries(out_dir, entries=state.snapshots, recorder=rd)
-        rd.set_status("running")
     else:  # a new run; or a resumed one killed before its first checkpoint, started again from t = 0
         rd.start(case.name, data, overwrite or resume, keep=("case.toml",) if resume else ())
         rd.record("case.toml", "probes.csv", "probes.json", "snapshots.pvd")
@@ -384,7 +378,6 @@ def _run_in(rd: RunDirectory, case: Case, out_dir: Path, progress: bool, resume:
         if status != "interrupted" and (not snapshots.entries or snapshots.entries[-1][0] != state.t):
             snapshots.write(state.t, ps)  # the final (or last good) state
     if status == "interrupted":
-        rd.set_status("interrupted")
         raise RunInterrupted(message)
     steps = max(state.n, 1)
     summary = {
@@ -408,7 +401,6 @@ def _run_in(rd: RunDirectory, case: Case, out_dir: Path, progress: bool, resume:
     }
     rd.record("summary.json")
     write_json(out_dir / "summary.json", summary)
-    rd.set_status(status)
     if status == "failed":
         raise SimulationError(f"{message} (last good state saved in {snapshots.pvd}, the failed one in "
                               f"{out_dir / 'failed_state.vtu'})")

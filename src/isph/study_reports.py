@@ -215,6 +215,7 @@ def report_zhou_2d(runs: list, cases: dict[str, Case], out_dir: Path, rep: Repor
     from .analysis.zhou import SENSORS, combined_error, reference_metrics, sensor_metrics
     from .plots import plot_zhou_2d_errors, plot_zhou_2d_histories
     from .reference import zhou_2d_reference
+    from .validation import column_geometry
 
     refs = {src: {s: zhou_2d_reference(src, s) for s in SENSORS} for src in ZHOU_2D_SOURCES}
     own = {src: {s: reference_metrics(*refs[src][s], s) for s in SENSORS} for src in ZHOU_2D_SOURCES}
@@ -224,7 +225,7 @@ def report_zhou_2d(runs: list, cases: dict[str, Case], out_dir: Path, rep: Repor
         got = {s: _normalised(case, run_dir, s, "height") for s in SENSORS}
         if any(v is None for v in got.values()):
             continue  # a run made before the case had the four sensors
-        h_over_dx = _units_length(case) / case.resolution.dx
+        h_over_dx = column_geometry(case)[2] / case.resolution.dx
         metrics = [sensor_metrics(*got[s], *refs["decourcy"][s], s) for s in SENSORS]
         others = {src: [sensor_metrics(*got[s], *refs[src][s], s).error for s in SENSORS]
                   for src in ZHOU_2D_SOURCES[1:]}
@@ -300,13 +301,6 @@ def report_zhou_2d(runs: list, cases: dict[str, Case], out_dir: Path, rep: Repor
         + "\n\n### Error against De Courcy against N (RMS over P1-P4 of the L2; the paper's Fig. 9 redone)\n\n"
         + _md_table(["scheme", "slope"] + [f"N{i + 1}" for i in range(max((len(r) - 2 for r in err_rows), default=0))],
                     err_rows) + ("\n\n" + verdict if verdict else "") + "\n")
-
-
-def _units_length(case: Case) -> float:
-    """The column height H of a dam break (m)."""
-    from .validation import column_geometry
-
-    return column_geometry(case)[2]
 
 
 def report_impact_pressure(study, cases: dict[str, Case], out_dir: Path) -> Report:

@@ -96,8 +96,8 @@ def dam_break_comparison(case: Case, run_dir: Path) -> dict:
 
         out["front"] = compare(0.0)
         shifts = np.arange(TIME_OFFSET_RANGE[0], TIME_OFFSET_RANGE[1] + 1e-9, 0.002)
-        cost = [np.mean(np.square(compare(sh)["relative_error"])) if compare(sh)["relative_error"] else np.inf
-                for sh in shifts]
+        errors = [compare(sh)["relative_error"] for sh in shifts]
+        cost = [np.mean(np.square(e)) if e else np.inf for e in errors]
         best = float(shifts[int(np.argmin(cost))])
         out["front_shifted"] = compare(best) | {"time_offset_T": best}
         out["z_wall"] = z_wall
