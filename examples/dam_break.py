@@ -9,7 +9,7 @@ import math
 import sys
 
 import isph
-from isph.reference import martin_moyce_front
+from isph.analysis.reference import martin_moyce_front
 
 quick = "--quick" in sys.argv
 out = next((a for a in sys.argv[1:] if not a.startswith("--")), "runs/example_dam_break")

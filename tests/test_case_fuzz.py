@@ -10,9 +10,9 @@ import tomli_w
 from hypothesis import HealthCheck, example, given, settings
 from hypothesis import strategies as st
 
-from isph.cases import _case_files
-from isph.config import _SECTION_TYPES, REQUIRED, Case, CaseError, load_case_file
-from isph.initial_state import build_particles
+from isph.setup.cases import _case_files
+from isph.setup.config import _SECTION_TYPES, REQUIRED, Case, CaseError, load_case_file
+from isph.setup.initial_state import build_particles
 
 BASE = tomllib.loads(_case_files()["dam_break"].read_text())
 BASE["resolution"]["dx"] = 0.1  # a small valid case: 5 x 10 fluid particles
@@ -159,7 +159,7 @@ EXTREME = st.one_of(st.floats(allow_nan=True, allow_infinity=True), st.integers(
 @example(("walls", 0, "points"), [1e308])
 @example(("walls", 0, "points"), [1e-200])  # a segment whose squared length underflows
 def test_extreme_values_end_in_a_clear_error_or_a_valid_run(tmp_path_factory, path, values):
-    from isph.simulation import SimulationError, run_case
+    from isph.runtime.simulation import SimulationError, run_case
 
     data = tomllib.loads(tomli_w.dumps(BASE))
     if path[-1] == "max":
@@ -196,7 +196,7 @@ def test_a_wall_segment_of_zero_length_is_named():
     data = tomllib.loads(tomli_w.dumps(BASE))
     data["walls"][0]["points"] = [[0.0, 1.5], [0.0, 0.0], [0.0, 0.0], [2.0, 0.0]]
     try:
-        __import__("isph.config", fromlist=["case_from_dict"]).case_from_dict(data)
+        __import__("isph.setup.config", fromlist=["case_from_dict"]).case_from_dict(data)
     except CaseError as exc:
         assert any("walls[0].points: points 1 and 2 coincide" in p for p in exc.problems), exc.problems
     else:

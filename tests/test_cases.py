@@ -7,9 +7,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from isph.cases import builtin_cases, load_case
-from isph.config import CaseError, schema_markdown, schema_rows
-from isph.initial_state import build_particles
+from isph.setup.cases import builtin_cases, load_case
+from isph.setup.config import CaseError, schema_markdown, schema_rows
+from isph.setup.initial_state import build_particles
 
 
 @pytest.mark.parametrize("name", sorted(builtin_cases()))
@@ -89,7 +89,7 @@ def test_docs_case_reference_lists_every_key():
 
 
 def test_docs_case_table_is_the_generated_one():
-    """docs/cases.md carries the table `python -m isph.config` prints (defaults and meanings in sync)."""
+    """docs/cases.md carries the table `python -m isph.setup.config` prints (defaults and meanings in sync)."""
     text = (Path(__file__).parents[1] / "docs" / "cases.md").read_text()
     assert schema_markdown() in text
 
@@ -99,7 +99,7 @@ def test_the_worked_example_in_the_docs_builds(tmp_path):
     block = text.split("```toml\n", 1)[1].split("```", 1)[0]
     path = tmp_path / "beach_tank.toml"
     path.write_text(block)
-    from isph.config import load_case_file
+    from isph.setup.config import load_case_file
 
     case = load_case_file(path)
     ps = build_particles(case)

@@ -14,11 +14,11 @@ import meshio
 import numpy as np
 import pytest
 
-from isph import checkpoint
-from isph.cases import load_case
-from isph.checkpoint import CheckpointError, RunState
-from isph.config import dump_case
-from isph.initial_state import build_particles
+from isph.runtime import checkpoint
+from isph.runtime.checkpoint import CheckpointError, RunState
+from isph.setup.cases import load_case
+from isph.setup.config import dump_case
+from isph.setup.initial_state import build_particles
 
 # a coarse dam break: about 300 steps, a few seconds; a checkpoint every 7 steps
 CASE = ["dam_break", "--set", "resolution.dx=0.05", "--set", "time.t_end=0.3", "--set",
@@ -167,7 +167,7 @@ def test_a_far_too_long_time_step_stops_within_a_few_steps_naming_the_particles(
 
 
 def test_non_finite_values_are_caught_the_step_they_appear(tmp_path, monkeypatch):
-    from isph import simulation
+    from isph.runtime import simulation
 
     real_step = simulation.step
     calls = {"n": 0}
@@ -188,8 +188,8 @@ def test_non_finite_values_are_caught_the_step_they_appear(tmp_path, monkeypatch
 
 
 def test_fluid_that_falls_off_the_bed_is_removed_and_counted(tmp_path, spill_case_file):
-    from isph.config import load_case_file
-    from isph.simulation import run_case
+    from isph.runtime.simulation import run_case
+    from isph.setup.config import load_case_file
 
     summary = run_case(load_case_file(spill_case_file), tmp_path / "run", progress=False)
     assert summary["status"] == "completed"
@@ -219,7 +219,7 @@ def test_checkpoint_write_is_atomic(tmp_path, monkeypatch):
 
 
 def test_a_pressure_solve_that_does_not_converge_names_the_worst_particles(tmp_path):
-    from isph.simulation import SimulationError, run_case
+    from isph.runtime.simulation import SimulationError, run_case
 
     case = load_case("dam_break", ["resolution.dx=0.05", "time.t_end=0.01", "solver.ppe.max_iterations=1",
                                    "solver.ppe.rtol=1e-12", "solver.ppe.preconditioner=none"])
@@ -232,7 +232,7 @@ def test_a_pressure_solve_that_does_not_converge_names_the_worst_particles(tmp_p
 
 
 def test_a_collapsing_time_step_stops_the_run_naming_the_fastest_particles(tmp_path):
-    from isph.simulation import SimulationError, run_case
+    from isph.runtime.simulation import SimulationError, run_case
 
     # a tiny Courant number: the CFL step falls below dt_min once the column moves at 0.65 m/s
     case = load_case("dam_break", ["resolution.dx=0.05", "time.t_end=0.5", "time.cfl=0.01", "time.dt_min=1e-3"])
@@ -243,7 +243,7 @@ def test_a_collapsing_time_step_stops_the_run_naming_the_fastest_particles(tmp_p
 
 
 def test_spray_metres_above_the_tank_is_not_a_blow_up_but_fluid_thrown_far_is():
-    from isph.simulation import _Domain
+    from isph.runtime.simulation import _Domain
 
     ps = build_particles(load_case("dam_break", ["resolution.dx=0.05"]))
     domain = _Domain(ps, 0.065)

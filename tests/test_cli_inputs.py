@@ -7,8 +7,8 @@ import time
 
 import pytest
 
-from isph.cases import load_case
-from isph.config import CaseError, case_from_dict
+from isph.setup.cases import load_case
+from isph.setup.config import CaseError, case_from_dict
 
 
 def _isph(*args, **kw):

@@ -4,7 +4,7 @@ import tomllib
 
 import pytest
 
-from isph.config import CaseError, apply_overrides, case_from_dict, dump_case, schema_rows
+from isph.setup.config import CaseError, apply_overrides, case_from_dict, dump_case, schema_rows
 
 BASE = {"name": "c", "resolution": {"dx": 0.01}, "time": {"t_end": 1.0, "dt": 1e-3},
         "walls": [{"name": "tank", "points": [[0, 1], [0, 0], [1, 0], [1, 1]]}],

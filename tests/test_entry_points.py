@@ -30,7 +30,7 @@ def test_help_still_lists_every_command_and_a_command_help_is_complete():
 
 
 def test_importing_the_figure_modules_keeps_the_users_backend():
-    code = ("import matplotlib; matplotlib.use('svg'); import isph.plots, isph.wave_reports; "
+    code = ("import matplotlib; matplotlib.use('svg'); import isph.study.plots, isph.study.wave_reports; "
             "print(matplotlib.get_backend())")
     proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
     assert proc.returncode == 0, proc.stderr

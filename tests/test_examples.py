@@ -40,9 +40,10 @@ def test_the_sweep_example_runs_every_combination(tmp_path):
 
 
 def test_import_isph_gives_the_api_lazily():
-    code = ("import sys, isph; assert 'isph.simulation' not in sys.modules; "
+    code = ("import sys, isph; assert 'isph.runtime.simulation' not in sys.modules; "
             "c = isph.load_case('still_tank', ['resolution.dx=0.05', 'time.t_end=0.01']); "
-            "print(type(c).__name__, callable(isph.run), isph.CaseError.__name__, 'isph.simulation' in sys.modules)")
+            "print(type(c).__name__, callable(isph.run), isph.CaseError.__name__, "
+            "'isph.runtime.simulation' in sys.modules)")
     proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
     assert proc.returncode == 0, proc.stderr
     assert proc.stdout.split() == ["Case", "True", "CaseError", "False"]

@@ -3,10 +3,10 @@
 import numpy as np
 import pytest
 
-from isph.config import case_from_dict
-from isph.initial_state import build_particles
 from isph.operators import Stencil
-from isph.stepping import Model
+from isph.setup.config import case_from_dict
+from isph.setup.initial_state import build_particles
+from isph.solver.stepping import Model
 
 
 @pytest.mark.parametrize("detector", ["mpam", "density"])

@@ -3,13 +3,13 @@
 import numpy as np
 import pytest
 
-from isph.config import CaseError, case_from_dict
-from isph.free_surface import reference_number_density
-from isph.geometry import fill_polygon, fill_rectangle, wall_particles
-from isph.initial_state import build_particles
-from isph.kernels import get_kernel
 from isph.operators import Stencil
 from isph.operators.sums import kernel_sum
+from isph.setup.config import CaseError, case_from_dict
+from isph.setup.initial_state import build_particles
+from isph.solver.free_surface import reference_number_density
+from isph.sph.geometry import fill_polygon, fill_rectangle, wall_particles
+from isph.sph.kernels import get_kernel
 
 
 def tank_case(**over):

@@ -4,7 +4,7 @@ import math
 
 import pytest
 
-from isph.accuracy import run_accuracy, slopes
+from isph.analysis.accuracy import run_accuracy, slopes
 
 NS = (400, 1600, 6400)
 

@@ -4,8 +4,8 @@ import numpy as np
 import pytest
 from scipy.stats import qmc
 
-from isph.kernels import get_kernel
 from isph.operators import SCHEMES, Stencil, UnknownSchemeError, get_scheme
+from isph.sph.kernels import get_kernel
 
 CONSISTENT = ["sfdi", "mls", "c1ki"]
 H_OVER_DX = 1.3

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 from scipy.integrate import quad
 
-from isph.kernels import KERNELS, get_kernel
+from isph.sph.kernels import KERNELS, get_kernel
 
 KERNEL_NAMES = sorted(KERNELS)
 

@@ -11,8 +11,8 @@ import meshio
 import numpy as np
 import pytest
 
-from isph.cases import load_case
-from isph.simulation import run_case
+from isph.runtime.simulation import run_case
+from isph.setup.cases import load_case
 
 DT = 1e-3
 

@@ -7,9 +7,9 @@ import pyamg
 import pytest
 import scipy.sparse as sp
 
-from isph import amg
-from isph.linear_solvers import REBUILD_COST, CompiledAMGSolver, make_linear_solver
-from isph.pressure import fix_rows, unconstrained_pressure
+from isph.solver import amg
+from isph.solver.linear_solvers import REBUILD_COST, CompiledAMGSolver, make_linear_solver
+from isph.solver.pressure import fix_rows, unconstrained_pressure
 
 
 def _poisson(n=48, nonsymmetric=True, seed=0):

@@ -1,4 +1,4 @@
-"""Motion laws of moving walls (isph.motion): closed forms, derivatives, and the case keys."""
+"""Motion laws of moving walls (isph.setup.motion): closed forms, derivatives, and the case keys."""
 
 import math
 
@@ -6,9 +6,9 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
-from isph.cases import load_case
-from isph.config import CaseError
-from isph.motion import GoringSolitary, MotionError, Sinusoid, TimeSeries
+from isph.setup.cases import load_case
+from isph.setup.config import CaseError
+from isph.setup.motion import GoringSolitary, MotionError, Sinusoid, TimeSeries
 
 
 def _numerical_derivative(f, t, h=1e-5):
@@ -94,8 +94,8 @@ def test_motion_keys_are_checked_and_named():
 
 
 def test_a_missing_motion_file_is_a_case_error_at_check_time(tmp_path):
-    from isph.initial_state import build_particles
-    from isph.moving_walls import WallMotion
+    from isph.runtime.moving_walls import WallMotion
+    from isph.setup.initial_state import build_particles
 
     case = load_case("solitary_wave", ["resolution.dx=0.05", "walls.piston.motion.law=time_series",
                                        f"walls.piston.motion.file='{tmp_path / 'none.csv'}'"])

@@ -6,11 +6,11 @@ import math
 import numpy as np
 import pytest
 
-from isph.cases import load_case
-from isph.config import case_from_dict
-from isph.initial_state import build_particles
-from isph.moving_walls import WallMotion, _MovingWall
-from isph.stepping import Model, StageTimer, step
+from isph.runtime.moving_walls import WallMotion, _MovingWall
+from isph.setup.cases import load_case
+from isph.setup.config import case_from_dict
+from isph.setup.initial_state import build_particles
+from isph.solver.stepping import Model, StageTimer, step
 
 DEPTH = 0.25
 DX = 0.0125
@@ -126,7 +126,7 @@ def _paddle_case(**output):
 
 
 def test_a_run_with_a_moving_wall_resumes_bitwise_from_its_checkpoint(tmp_path):
-    from isph.simulation import run_case
+    from isph.runtime.simulation import run_case
 
     ref = tmp_path / "ref"
     run_case(_paddle_case(), ref, progress=False)

@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from isph.neighbours import brute_force_neighbours, find_neighbours
+from isph.sph.neighbours import brute_force_neighbours, find_neighbours
 
 
 def _rows(nl):

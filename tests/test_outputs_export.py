@@ -9,10 +9,10 @@ import sys
 import numpy as np
 import pytest
 
-from isph.cases import load_case
-from isph.config import dump_case
-from isph.export import ExportError, export_study
-from isph.io import probe_columns
+from isph.runtime.io import probe_columns
+from isph.setup.cases import load_case
+from isph.setup.config import dump_case
+from isph.study.export import ExportError, export_study
 
 xr = pytest.importorskip("xarray")
 
@@ -20,7 +20,7 @@ RUNS = ["run", "case", "scheme", "dx", "n_fluid", "status", "steps", "t_end", "w
 
 
 def _study_dir(tmp_path):
-    """A study directory as `isph study` leaves it: runs.csv, series.csv (written as isph.study.collect
+    """A study directory as `isph study` leaves it: runs.csv, series.csv (written as isph.study.runner.collect
     writes them) and each run's directory with its case.toml (and probes.json for the first)."""
     a = [(0.0, {"P_bed": 4900.0, "G_mid": 0.5}), (0.01, {"P_bed": 4910.5, "G_mid": math.nan}),
          (0.02, {"P_bed": 4899.25, "G_mid": 0.499})]

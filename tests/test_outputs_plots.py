@@ -5,11 +5,11 @@ import matplotlib.figure
 import numpy as np
 import pytest
 
-from isph.cases import load_case
-from isph.config import dump_case
-from isph.initial_state import build_particles
-from isph.io import ProbeWriter, SnapshotSeries
-from isph.plots import SNAPSHOT_CMAP, plot_probe_overlay, plot_run, plot_snapshot_panels, probe_units
+from isph.runtime.io import ProbeWriter, SnapshotSeries
+from isph.setup.cases import load_case
+from isph.setup.config import dump_case
+from isph.setup.initial_state import build_particles
+from isph.study.plots import SNAPSHOT_CMAP, plot_probe_overlay, plot_run, plot_snapshot_panels, probe_units
 
 
 @pytest.fixture

@@ -11,12 +11,12 @@ from pathlib import Path
 
 import pytest
 
-from isph.config import CaseError, case_from_dict
-from isph.schema import DRAFT, case_schema
+from isph.setup.config import CaseError, case_from_dict
+from isph.setup.schema import DRAFT, case_schema
 
 jsonschema = pytest.importorskip("jsonschema")
 
-CASES = sorted(Path(str(p)) for p in resources.files("isph").joinpath("cases").iterdir() if p.name.endswith(".toml"))
+CASES = sorted(Path(str(p)) for p in resources.files("isph.setup.cases").iterdir() if p.name.endswith(".toml"))
 
 
 @pytest.fixture(scope="module")

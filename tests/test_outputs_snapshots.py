@@ -8,13 +8,13 @@ import meshio
 import numpy as np
 import pytest
 
-from isph import checkpoint
-from isph.cases import load_case
-from isph.checkpoint import CheckpointError, RunState
-from isph.config import PROBE_KINDS, dump_case
-from isph.initial_state import build_particles
-from isph.io import PROBE_COLUMNS, SNAPSHOT_FIELDS, ProbeWriter, read_probe_columns, read_pvd, write_vtu
-from isph.particles import Kind
+from isph.runtime import checkpoint
+from isph.runtime.checkpoint import CheckpointError, RunState
+from isph.runtime.io import PROBE_COLUMNS, SNAPSHOT_FIELDS, ProbeWriter, read_probe_columns, read_pvd, write_vtu
+from isph.setup.cases import load_case
+from isph.setup.config import PROBE_KINDS, dump_case
+from isph.setup.initial_state import build_particles
+from isph.sph.particles import Kind
 
 
 @pytest.fixture(scope="module")
@@ -111,7 +111,7 @@ def test_vtk_reads_the_snapshot_time_as_paraview_does(tank, tmp_path):
 
 
 def test_a_run_writes_the_time_into_every_frame_and_describes_its_probe_columns(tmp_path):
-    from isph.simulation import run_case
+    from isph.runtime.simulation import run_case
 
     case = load_case("still_tank", ["resolution.dx=0.05", "time.t_end=0.02", "output.snapshot_interval=0.01",
                                     "output.probe_interval=0.005"])

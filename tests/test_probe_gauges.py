@@ -6,9 +6,9 @@ import math
 import numpy as np
 import pytest
 
-from isph.config import CaseError, case_from_dict
-from isph.initial_state import build_particles
-from isph.probes import ProbeSet, bed_level, connected_top
+from isph.runtime.probes import ProbeSet, bed_level, connected_top
+from isph.setup.config import CaseError, case_from_dict
+from isph.setup.initial_state import build_particles
 
 DX = 0.01
 

@@ -7,7 +7,7 @@ import sys
 
 import pytest
 
-from isph.config import CaseError, case_from_dict
+from isph.setup.config import CaseError, case_from_dict
 
 
 def _case(name):

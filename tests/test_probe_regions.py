@@ -7,10 +7,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from isph.config import CaseError, case_from_dict
-from isph.geometry import fill_ellipse
-from isph.initial_state import build_particles, estimated_particles
-from isph.probes import ProbeSet
+from isph.runtime.probes import ProbeSet
+from isph.setup.config import CaseError, case_from_dict
+from isph.setup.initial_state import build_particles, estimated_particles
+from isph.sph.geometry import fill_ellipse
 
 DX = 0.01
 

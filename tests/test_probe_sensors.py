@@ -7,9 +7,9 @@ import math
 import numpy as np
 import pytest
 
-from isph.config import CaseError, case_from_dict
-from isph.initial_state import build_particles
-from isph.probes import ProbeSet
+from isph.runtime.probes import ProbeSet
+from isph.setup.config import CaseError, case_from_dict
+from isph.setup.initial_state import build_particles
 
 DX = 0.01
 RHO_G = 1000.0 * 9.81
@@ -129,7 +129,7 @@ def test_a_sensor_on_a_piston_reads_its_face_and_moves_with_it():
     """solitary_wave's paddle sensor, the lower 0.25 m of the piston (under 0.25 m of water): the mean
     hydrostatic pressure rho0 g 0.125 m (to 2 Pa: the face ends at the surface, where the line
     profile is interpolated to the dry particle above), the same after the piston has moved."""
-    from isph.cases import load_case
+    from isph.setup.cases import load_case
 
     case = load_case("solitary_wave", ["resolution.dx=0.025"])
     ps, probes, values = _read(case)
@@ -142,7 +142,7 @@ def test_a_sensor_on_a_piston_reads_its_face_and_moves_with_it():
 def test_sensors_on_a_sloping_end_wall_read_no_dynamic_pressure_in_still_water():
     """solitary_impact with the 120-degree end wall, still water: the dynamic pressures P1 and P2 are 0
     (the old disc average of the nearest particles read 5.28 and -33.20 Pa)."""
-    from isph.cases import load_case
+    from isph.setup.cases import load_case
 
     _, _, values = _read(load_case("solitary_impact", ["walls.tank.end_angle=120"]))
     assert values["P1"] == pytest.approx(0.0, abs=1e-6) and values["P2"] == pytest.approx(0.0, abs=1e-6)

@@ -93,7 +93,7 @@ def test_a_short_dam_break_plots_its_martin_moyce_comparison(tmp_path):
 
 
 def test_the_last_step_is_never_a_sliver():
-    from isph.simulation import _land_on
+    from isph.runtime.simulation import _land_on
 
     assert _land_on(1.0, 0.3) == 0.3
     assert _land_on(0.35, 0.3) == 0.175  # two halves, not 0.3 + 0.05
@@ -101,9 +101,9 @@ def test_the_last_step_is_never_a_sliver():
 
 
 def test_fluid_spilled_over_a_wall_is_no_part_of_the_surge_front():
-    from isph.cases import load_case
-    from isph.initial_state import build_particles
-    from isph.probes import ProbeSet
+    from isph.runtime.probes import ProbeSet
+    from isph.setup.cases import load_case
+    from isph.setup.initial_state import build_particles
 
     case = load_case("dam_break", ["resolution.dx=0.05"])
     ps = build_particles(case)

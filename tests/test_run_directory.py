@@ -10,11 +10,11 @@ import warnings
 
 import pytest
 
-from isph import simulation
-from isph.cases import load_case
-from isph.checkpoint import CheckpointError
-from isph.rundir import MANIFEST_NAME, RunDirectory, RunDirectoryError
-from isph.simulation import RunOutputError, RunWarning, run_case
+from isph.runtime import simulation
+from isph.runtime.checkpoint import CheckpointError
+from isph.runtime.rundir import MANIFEST_NAME, RunDirectory, RunDirectoryError
+from isph.runtime.simulation import RunOutputError, RunWarning, run_case
+from isph.setup.cases import load_case
 
 TINY = ["resolution.dx=0.05", "time.t_end=0.02"]
 #: a pressure solve that cannot converge: the run fails at its first step
@@ -125,7 +125,7 @@ def test_a_damaged_checkpoint_is_reported_in_one_line(tmp_path, damage):
 
 
 def test_a_full_disk_during_a_snapshot_keeps_the_probe_rows_and_leaves_no_torn_frame(tmp_path, monkeypatch):
-    from isph import io
+    from isph.runtime import io
 
     real = io.write_vtu
     calls = {"n": 0}
@@ -170,7 +170,7 @@ def test_a_deleted_frame_is_left_out_of_the_series_with_a_warning(tmp_path):
     assert any(issubclass(w.category, RunWarning) and "missing" in str(w.message) for w in caught)
     pvd = (out / "snapshots.pvd").read_text()
     assert frames[1].name not in pvd and frames[0].name in pvd
-    from isph.io import read_pvd
+    from isph.runtime.io import read_pvd
 
     assert all(path.exists() for _, path in read_pvd(out))
 
@@ -225,7 +225,7 @@ def test_removed_fluid_is_named_on_the_final_line(tmp_path, spill_case_file):
 
 
 def test_two_studies_cannot_share_a_directory(tmp_path):
-    from isph.rundir import DirectoryLock
+    from isph.runtime.rundir import DirectoryLock
 
     with DirectoryLock(tmp_path, "study"):
         with pytest.raises(RunDirectoryError, match="in use by another isph study"):
@@ -262,7 +262,7 @@ def test_a_restart_from_t0_on_resume_keeps_the_case_file_throughout(tmp_path, mo
     with pytest.raises(RuntimeError):
         run_case(case, out, progress=False, observer=stop)
     assert not (out / "checkpoint.npz").exists() and (out / "case.toml").exists()
-    from isph import rundir
+    from isph.runtime import rundir
 
     real = rundir.RunDirectory._delete_files
     seen = []

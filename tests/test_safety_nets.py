@@ -5,8 +5,8 @@ import json
 import subprocess
 import sys
 
-from isph.cases import load_case
-from isph.simulation import run_case
+from isph.runtime.simulation import run_case
+from isph.setup.cases import load_case
 
 
 def test_the_summary_counts_every_safety_net_of_a_dam_break(tmp_path):

@@ -7,12 +7,12 @@ import numpy as np
 import pytest
 
 from isph.analysis.solitary import celerity, crest, profile_error, surface_profile
-from isph.cases import load_case
-from isph.config import CaseError
-from isph.initial_state import build_particles
-from isph.motion import GoringSolitary
-from isph.probes import ProbeSet
-from isph.simulation import run_case
+from isph.runtime.probes import ProbeSet
+from isph.runtime.simulation import run_case
+from isph.setup.cases import load_case
+from isph.setup.config import CaseError
+from isph.setup.initial_state import build_particles
+from isph.setup.motion import GoringSolitary
 
 LAW = GoringSolitary(0.05, 0.25, 9.81)
 #: solitary_impact's 0.02 m sensors are smaller than the coarse spacings of these tests (refused, issue 15)
@@ -106,7 +106,7 @@ def test_a_short_tank_makes_the_solitary_wave_and_snapshots_at_listed_times(tmp_
         "probes.G5.x=3.0", "probes.G10.x=4.0", "probes.G15.x=5.0", "probes.G20.x=5.5", "probes.G25.x=5.9",
         "output.checkpoint_interval=0"])
     run_case(case, tmp_path, progress=False)
-    from isph.io import read_probes, read_pvd
+    from isph.runtime.io import read_probes, read_pvd
 
     names, data = read_probes(tmp_path)
     t, g2 = data[:, 0], data[:, names.index("G2")]

@@ -4,9 +4,9 @@ extrapolated wall rows, dry walls out of the divergence, shifting with the large
 import numpy as np
 from test_still_water import run
 
-from isph.collisions import collide
-from isph.config import case_from_dict
 from isph.operators import Stencil
+from isph.setup.config import case_from_dict
+from isph.solver.collisions import collide
 
 DX = 0.02
 
@@ -74,7 +74,7 @@ def test_tension_passes_release_negative_pressure_next_to_the_surface():
     tension = ps_t.p[:nf].min()
     assert tension < -10.0  # a stretching blob is held together by tension
     # with release, particles within a support of the surface carry no tension
-    from isph.free_surface import near_surface
+    from isph.solver.free_surface import near_surface
 
     st = Stencil.build(ps_r.x, ps_r.m / 1000.0, 1.3 * DX)
     near = near_surface(st, ps_r.free_surface[:nf])
@@ -97,7 +97,7 @@ def test_a_layer_sliding_over_a_dry_bed_sees_no_divergence_from_the_bed():
 
 def test_shifting_with_the_largest_speed_also_moves_slow_particles():
     from isph.operators import get_scheme
-    from isph.shifting import shift_particles
+    from isph.solver.shifting import shift_particles
 
     rng = np.random.default_rng(3)
     g = np.stack(np.meshgrid(np.arange(20) * DX, np.arange(20) * DX), -1).reshape(-1, 2)

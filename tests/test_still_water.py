@@ -3,10 +3,10 @@
 import numpy as np
 import pytest
 
-from isph.config import case_from_dict
-from isph.initial_state import build_particles
-from isph.pressure import PressureSolveError
-from isph.stepping import Model, StageTimer, step
+from isph.setup.config import case_from_dict
+from isph.setup.initial_state import build_particles
+from isph.solver.pressure import PressureSolveError
+from isph.solver.stepping import Model, StageTimer, step
 
 DEPTH = 0.4
 DX = 0.02
@@ -104,7 +104,7 @@ def _bed_pressure_ratio(mode):
 
 
 def _as_dict(case):
-    from isph.config import case_to_dict
+    from isph.setup.config import case_to_dict
 
     return case_to_dict(case)
 

@@ -16,13 +16,13 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
-from isph.config import case_from_dict
-from isph.free_surface import MPAMDetector, reference_number_density
-from isph.initial_state import build_particles
-from isph.kernels import get_kernel
 from isph.operators import Stencil
 from isph.operators.sums import consistent_divergence, divergence
-from isph.stepping import Model, StageTimer, step
+from isph.setup.config import case_from_dict
+from isph.setup.initial_state import build_particles
+from isph.solver.free_surface import MPAMDetector, reference_number_density
+from isph.solver.stepping import Model, StageTimer, step
+from isph.sph.kernels import get_kernel
 
 DX = 0.01
 H = 1.3 * DX

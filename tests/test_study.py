@@ -13,9 +13,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from isph.cases import load_case
-from isph.study import StudyError, is_finished, load_study, resolve_cases, study_from_dict
-from isph.study_reports import _normalised, first_crossing, impact_metrics, relative_l2, smooth, zhou_reference
+from isph.setup.cases import load_case
+from isph.study.dam_break_reports import first_crossing, impact_metrics, relative_l2, smooth, zhou_reference
+from isph.study.runner import StudyError, is_finished, load_study, resolve_cases, study_from_dict
+from isph.study.tools import normalised_series
 
 TINY = Path(__file__).parent / "data" / "tiny_study.toml"
 
@@ -61,7 +62,7 @@ def test_case_problems_of_every_run_are_reported_with_the_run_id():
 
 
 def test_a_run_is_finished_only_with_its_summary_and_exactly_its_case(tmp_path):
-    from isph.config import dump_case
+    from isph.setup.config import dump_case
 
     case = load_case("still_tank", ["resolution.dx=0.05"])
     assert not is_finished(tmp_path, case)
@@ -170,7 +171,7 @@ def _fake_zhou_run(tmp_path, p_star):
 def test_impact_metrics_of_the_data_itself_meet_every_tolerance(tmp_path):
     ref = zhou_reference()
     case = _fake_zhou_run(tmp_path, lambda ts: np.interp(ts, ref["t"], ref["p"], left=0.0))
-    m = impact_metrics("fake", case, *_normalised(case, tmp_path, "P", "height"), {"n_fluid": 1}, ref)
+    m = impact_metrics("fake", case, *normalised_series(case, tmp_path, "P", "height"), {"n_fluid": 1}, ref)
     assert abs(m.rise - ref["rise"]) < 0.05
     assert m.plateau == pytest.approx(ref["plateau"], rel=0.02)
     assert m.error < 0.05
@@ -179,7 +180,7 @@ def test_impact_metrics_of_the_data_itself_meet_every_tolerance(tmp_path):
 def test_impact_metrics_see_a_late_rise_and_a_low_plateau(tmp_path):
     ref = zhou_reference()
     case = _fake_zhou_run(tmp_path, lambda ts: 0.6 * np.interp(ts - 0.5, ref["t"], ref["p"], left=0.0))
-    m = impact_metrics("fake", case, *_normalised(case, tmp_path, "P", "height"), {"n_fluid": 1}, ref)
+    m = impact_metrics("fake", case, *normalised_series(case, tmp_path, "P", "height"), {"n_fluid": 1}, ref)
     assert m.rise - ref["rise"] > 0.4
     assert m.plateau / ref["plateau"] - 1 < -0.3
     assert m.error > 0.3
@@ -188,7 +189,7 @@ def test_impact_metrics_see_a_late_rise_and_a_low_plateau(tmp_path):
 def _fake_series(tmp_path, peak_of_ratio, sensor="P", at=1.0):
     """A finished height_series study whose ``sensor`` peaks at peak_of_ratio(H/L) (in rho g L) at
     time ``at`` (s), every other sensor at a tenth of it."""
-    from isph.study_reports import HEIGHT_SENSORS, report_height_series
+    from isph.study.dam_break_reports import HEIGHT_SENSORS, report_height_series
 
     study = study_from_dict({"name": "fake", "report": "height_series", "grid": [
         {"case": f"dam_break_series_hl{k}", "dx": [0.025]} for k in (1, 2, 4)]})
@@ -237,7 +238,7 @@ def test_a_scheduler_that_is_not_there_is_a_one_line_error(tmp_path):
 
 def test_probe_files_of_runs_in_progress_read_without_error(tmp_path):
     """A report made while a run is starting (empty probes.csv) or writing a row (no final newline)."""
-    from isph.io import read_probes
+    from isph.runtime.io import read_probes
 
     (tmp_path / "probes.csv").write_text("")
     assert read_probes(tmp_path)[0] == []

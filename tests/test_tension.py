@@ -1,10 +1,10 @@
-"""The tension release (isph.tension): carried sets, the complementarity test, the tolerance."""
+"""The tension release (isph.solver.tension): carried sets, the complementarity test, the tolerance."""
 
 import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
-from isph.tension import TensionRelease
+from isph.solver.tension import TensionRelease
 
 DIAG = 4.0
 

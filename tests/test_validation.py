@@ -7,10 +7,10 @@ import sys
 import numpy as np
 import pytest
 
-from isph.cases import load_case
-from isph.config import dump_case
-from isph.reference import martin_moyce_column, martin_moyce_front
-from isph.validation import check_dam_break, dam_break_comparison
+from isph.analysis.reference import martin_moyce_column, martin_moyce_front
+from isph.analysis.validation import check_dam_break, dam_break_comparison
+from isph.setup.cases import load_case
+from isph.setup.config import dump_case
 
 
 def _fake_run(tmp_path, front_scale=1.0, column_scale=1.0):
@@ -80,7 +80,7 @@ def test_a_front_released_late_passes_once_the_time_origin_is_fitted_and_states_
 
 
 def test_the_front_is_compared_with_pysph_sisph_before_the_impact(tmp_path):
-    from isph.reference import pysph_sisph_front
+    from isph.analysis.reference import pysph_sisph_front
 
     case = _fake_run(tmp_path)
     tr, zr = pysph_sisph_front()

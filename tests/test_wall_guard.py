@@ -4,10 +4,10 @@ wall layer, and leaves alone fluid that came round a wall's end (spray over the 
 import numpy as np
 import pytest
 
-from isph.config import case_from_dict
-from isph.initial_state import build_particles
 from isph.operators.stencil import Stencil
-from isph.walls import keep_off_walls
+from isph.setup.config import case_from_dict
+from isph.setup.initial_state import build_particles
+from isph.solver.walls import keep_off_walls
 
 DX = 0.02
 

@@ -8,12 +8,12 @@ straight wall it was always "dry" and held p = 0 under 5 kPa of water (walls.wet
 import numpy as np
 import pytest
 
-from isph.cases import load_case
-from isph.config import case_from_dict, case_to_dict
-from isph.initial_state import build_particles
 from isph.operators import Stencil
-from isph.stepping import Model, StageTimer, step
-from isph.walls import dry_walls
+from isph.setup.cases import load_case
+from isph.setup.config import case_from_dict, case_to_dict
+from isph.setup.initial_state import build_particles
+from isph.solver.stepping import Model, StageTimer, step
+from isph.solver.walls import dry_walls
 
 RHO_G = 1000.0 * 9.81
 

@@ -7,12 +7,13 @@ import math
 import numpy as np
 import pytest
 
+from isph.analysis.reference import ZHOU_2D_SENSORS, zhou_2d_reference
 from isph.analysis.signals import relative_l2_uniform, window_mean
 from isph.analysis.zhou import SENSORS, reference_metrics, sensor_metrics
-from isph.cases import load_case
-from isph.config import dump_case
-from isph.reference import ZHOU_2D_SENSORS, zhou_2d_reference
-from isph.study_reports import Report, report_zhou_2d
+from isph.setup.cases import load_case
+from isph.setup.config import dump_case
+from isph.study.dam_break_reports import report_zhou_2d
+from isph.study.tools import Report
 
 
 def test_the_references_hold_the_published_p4_numbers():

@@ -39,13 +39,14 @@ _os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
 _os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 _os.environ.setdefault("MKL_NUM_THREADS", "1")
 
-__version__ = "0.1.0"
+from ._version import __version__  # noqa: E402
 
 #: the public API (isph.api), imported on first use so that `import isph` and `isph --help` stay light
 __all__ = ["load_case", "case_from_dict", "builtin_cases", "run", "open_run", "RunResult", "CaseError",
            "SimulationError", "RunDirectoryError", "__version__"]
 _API = {"load_case": "api", "case_from_dict": "api", "builtin_cases": "api", "run": "api", "open_run": "api",
-        "RunResult": "api", "CaseError": "config", "SimulationError": "errors", "RunDirectoryError": "rundir"}
+        "RunResult": "api", "CaseError": "setup.config", "SimulationError": "errors",
+        "RunDirectoryError": "runtime.rundir"}
 
 
 def __getattr__(name):

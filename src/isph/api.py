@@ -32,7 +32,7 @@ class RunResult:
         """probes.csv as a pandas DataFrame indexed by the time t (s); units in :attr:`probe_units`."""
         import pandas as pd
 
-        from .io import read_probes
+        from .runtime.io import read_probes
 
         header, data = read_probes(self.run_dir)
         frame = pd.DataFrame(data, columns=header) if header else pd.DataFrame()
@@ -41,13 +41,13 @@ class RunResult:
     @property
     def probe_units(self) -> dict[str, str]:
         """Probe name -> unit (Pa, m), from probes.json."""
-        from .io import describe_probes
+        from .runtime.io import describe_probes
 
         return {name: c.get("unit", "") for name, c in describe_probes(self.run_dir).items()}
 
     def snapshots(self) -> list[tuple[float, Path]]:
         """(t, path) of every .vtu frame of the run, in time order."""
-        from .io import read_pvd
+        from .runtime.io import read_pvd
 
         return read_pvd(self.run_dir)
 
@@ -61,7 +61,7 @@ class RunResult:
     @property
     def case(self):
         """The run's resolved case (its case.toml)."""
-        from .config import load_case_file
+        from .setup.config import load_case_file
 
         return load_case_file(self.run_dir / "case.toml")
 
@@ -80,12 +80,12 @@ def open_run(run_dir: str | Path) -> RunResult:
 
 def run(case, out_dir: str | Path, *, progress: bool = False, overwrite: bool = False, resume: bool = False,
         callback: Callable | None = None) -> RunResult:
-    """Run ``case`` (a :class:`~isph.config.Case`, or the name or path :func:`load_case` takes) into
+    """Run ``case`` (a :class:`~isph.setup.config.Case`, or the name or path :func:`load_case` takes) into
     ``out_dir``, as `isph run` does; returns its :class:`RunResult`. Raises
     :class:`~isph.errors.SimulationError` if a check stops the run (the directory then holds the
-    last good state) and :class:`~isph.rundir.RunDirectoryError` if ``out_dir`` holds another run
+    last good state) and :class:`~isph.runtime.rundir.RunDirectoryError` if ``out_dir`` holds another run
     and ``overwrite`` is not set. ``callback(state, particles, report)`` is called after each step."""
-    from .simulation import run_case
+    from .runtime.simulation import run_case
 
     if isinstance(case, (str, Path)):
         case = load_case(str(case))
@@ -96,20 +96,20 @@ def run(case, out_dir: str | Path, *, progress: bool = False, overwrite: bool = 
 
 def load_case(name_or_path: str, overrides: Sequence[str] = ()):
     """A built-in case by name (`isph cases`) or a TOML case file, with ``key=value`` overrides."""
-    from .cases import load_case as _load
+    from .setup.cases import load_case as _load
 
     return _load(name_or_path, list(overrides))
 
 
 def case_from_dict(data: dict, source: str = "case"):
     """A case from a dict laid out as a case file (docs/cases.md); raises CaseError listing every problem."""
-    from .config import case_from_dict as _from_dict
+    from .setup.config import case_from_dict as _from_dict
 
     return _from_dict(data, source)
 
 
 def builtin_cases() -> dict[str, str]:
     """Name -> one-line description of every built-in case."""
-    from .cases import builtin_cases as _builtin
+    from .setup.cases import builtin_cases as _builtin
 
     return _builtin()

@@ -15,9 +15,9 @@ from typing import Callable, Sequence
 import numba
 import numpy as np
 
-from .accuracy import unit_square_nodes
-from .neighbours import find_neighbours
+from .analysis.accuracy import unit_square_nodes
 from .operators import SCHEMES, Stencil, get_scheme
+from .sph.neighbours import find_neighbours
 
 H_OVER_DX = 1.3
 
@@ -117,7 +117,7 @@ class SolverBenchRecord:
 
 def _still_tank_for(n_target: int):
     """The built-in still tank (1.0 m x 0.5 m) with dx chosen for about n_target particles of all kinds."""
-    from .cases import load_case
+    from .setup.cases import load_case
 
     # fluid 2:1 and about 3 dummy layers plus a wall layer around three sides
     dx = 1.0
@@ -131,8 +131,8 @@ def _still_tank_for(n_target: int):
 def bench_solver_case(case, steps: int, warmup: int = 3, label: str | None = None) -> SolverBenchRecord:
     """Time ``steps`` projection steps of ``case`` from its initial state, after ``warmup`` steps
     (Numba compilation, first AMG hierarchy). The time step is the case's dt."""
-    from .initial_state import build_particles
-    from .stepping import Model, StageTimer, step
+    from .setup.initial_state import build_particles
+    from .solver.stepping import Model, StageTimer, step
 
     ps = build_particles(case)
     model = Model.from_case(case)
@@ -154,7 +154,7 @@ def bench_solver_case(case, steps: int, warmup: int = 3, label: str | None = Non
 def _dam_break_for(n_target: int):
     """The paper's dam break with dx chosen for about n_target particles of all kinds (fluid 1:2,
     a wall layer and three dummy layers along 1.5 + 2 + 1.5 m of tank)."""
-    from .cases import load_case
+    from .setup.cases import load_case
 
     dx = 0.5 / 60
     for _ in range(40):
@@ -169,7 +169,7 @@ def bench_solver(targets: Sequence[str] = ("dam_break", "dam_break_scaling", "st
     """The solver benchmark: the dam break at the paper's resolution (60 x 120 fluid) and at about
     30,000 fluid particles (120 x 240); the first steps of the dam break from 1e4 to 3e5 particles
     (the cost per particle-step should not grow with N); the still tank from 1e3 to 1e6 particles."""
-    from .cases import load_case
+    from .setup.cases import load_case
 
     out = []
     if "dam_break" in targets:
@@ -238,8 +238,8 @@ def bench_run(runs=RUNS, out_dir: Path | None = None, progress: bool = True) -> 
     when it is given."""
     import tempfile
 
-    from .cases import load_case
-    from .simulation import run_case
+    from .runtime.simulation import run_case
+    from .setup.cases import load_case
 
     out = []
     with tempfile.TemporaryDirectory() as tmp:
@@ -295,11 +295,11 @@ def bench_memory(n_target: int = 100_000, steps: int = 2000, every: int = 200, o
     schedule) and sample the resident and peak memory every ``every`` steps."""
     import tempfile
 
-    from .simulation import run_case
+    from .runtime.simulation import run_case
 
     base = _still_tank_for(n_target)
     dt = base.time.dt
-    from .cases import load_case
+    from .setup.cases import load_case
 
     case = load_case("still_tank", [f"resolution.dx={base.resolution.dx!r}", f"time.t_end={steps * dt!r}",
                                     f"output.snapshot_interval={every * dt!r}", "output.probe_interval=0"])

@@ -13,9 +13,9 @@ import time
 from pathlib import Path
 from typing import Sequence
 
-from . import __version__
+from ._version import __version__
 from .errors import RunInterrupted, RunOutputError
-from .rundir import RunDirectoryError
+from .runtime.rundir import RunDirectoryError
 
 EXIT_USAGE = 2
 
@@ -107,9 +107,9 @@ def _output_dir(text: str) -> Path:
 
 
 def _add_accuracy(sub) -> None:
-    from .accuracy import DEFAULT_H_OVER_DX, DEFAULT_N, DEFAULT_SEED, FIELDS
-    from .kernels import KERNELS
+    from .analysis.accuracy import DEFAULT_H_OVER_DX, DEFAULT_N, DEFAULT_SEED, FIELDS
     from .operators import SCHEMES
+    from .sph.kernels import KERNELS
 
     p = sub.add_parser(
         "accuracy",
@@ -141,8 +141,8 @@ def _add_accuracy(sub) -> None:
 
 
 def _cmd_accuracy(args) -> int:
-    from .accuracy import FIELDS, format_table, run_accuracy, write_outputs
-    from .plots import plot_accuracy
+    from .analysis.accuracy import FIELDS, format_table, run_accuracy, write_outputs
+    from .study.plots import plot_accuracy
 
     field = FIELDS[args.function]
     ns = sorted(set(args.n))
@@ -313,7 +313,7 @@ def _resume_case(run_dir: Path):
     UserError for a failed run (resuming would repeat the failure)."""
     import json
 
-    from .config import load_case_file
+    from .setup.config import load_case_file
 
     if not (run_dir / "case.toml").is_file():
         raise UserError(f"{run_dir} holds no run to resume (no case.toml)")
@@ -335,7 +335,7 @@ def _resume_case(run_dir: Path):
 
 
 def _show_warnings() -> None:
-    """Run warnings (isph.simulation.RunWarning) as one line on stderr, without the source line."""
+    """Run warnings (isph.runtime.simulation.RunWarning) as one line on stderr, without the source line."""
     import warnings
 
     def show(message, category, filename, lineno, file=None, line=None):
@@ -345,11 +345,11 @@ def _show_warnings() -> None:
 
 
 def _cmd_run(args) -> int:
-    from .cases import load_case
-    from .checkpoint import CheckpointError
-    from .config import CaseError
-    from .rundir import RunDirectoryError
-    from .simulation import SimulationError, run_case
+    from .runtime.checkpoint import CheckpointError
+    from .runtime.rundir import RunDirectoryError
+    from .runtime.simulation import SimulationError, run_case
+    from .setup.cases import load_case
+    from .setup.config import CaseError
 
     if args.resume is not None:
         if args.case or args.out or args.overrides or args.scheme or args.overwrite:
@@ -407,14 +407,14 @@ def _add_plot(sub) -> None:
 
 
 def _cmd_plot(args) -> int:
-    from .config import load_case_file
-    from .io import read_probes
-    from .plots import plot_martin_moyce, plot_run
+    from .runtime.io import read_probes
+    from .setup.config import load_case_file
+    from .study.plots import plot_martin_moyce, plot_run
 
     for run_dir in args.run_dirs:
         if not (run_dir / "probes.csv").exists() or not (run_dir / "snapshots.pvd").exists():
             raise UserError(f"{run_dir} is not a run directory (no probes.csv and snapshots.pvd)")
-    from .rundir import record_plots
+    from .runtime.rundir import record_plots
 
     _show_warnings()
     for run_dir in args.run_dirs:
@@ -433,8 +433,8 @@ def _cmd_plot(args) -> int:
 
 
 def _add_validate(sub) -> None:
+    from .analysis.validation import VALIDATED
     from .operators import SCHEMES
-    from .validation import VALIDATED
 
     p = sub.add_parser(
         "validate", help=_HELP["validate"],
@@ -456,12 +456,12 @@ def _add_validate(sub) -> None:
 
 
 def _cmd_validate(args) -> int:
-    from .cases import load_case
-    from .config import CaseError, load_case_file
-    from .plots import plot_run
-    from .rundir import RunDirectoryError, record_output, record_plots
-    from .simulation import SimulationError, run_case
-    from .validation import VALIDATED, format_checks, validate_run
+    from .analysis.validation import VALIDATED, format_checks, validate_run
+    from .runtime.rundir import RunDirectoryError, record_output, record_plots
+    from .runtime.simulation import SimulationError, run_case
+    from .setup.cases import load_case
+    from .setup.config import CaseError, load_case_file
+    from .study.plots import plot_run
 
     overrides = list(args.overrides) + ([f"solver.scheme={args.scheme}"] if args.scheme else [])
     status = 0
@@ -503,7 +503,7 @@ def _cmd_validate(args) -> int:
 
 
 def _cmd_cases(args) -> int:
-    from .cases import builtin_cases
+    from .setup.cases import builtin_cases
 
     for name, description in builtin_cases().items():
         print(f"{name:16s} {description}")
@@ -511,10 +511,10 @@ def _cmd_cases(args) -> int:
 
 
 def _cmd_check(args) -> int:
-    from .cases import load_case
-    from .config import CaseError
-    from .initial_state import build_particles
-    from .moving_walls import WallMotion
+    from .runtime.moving_walls import WallMotion
+    from .setup.cases import load_case
+    from .setup.config import CaseError
+    from .setup.initial_state import build_particles
 
     try:
         case = load_case(args.case, args.overrides)
@@ -575,7 +575,7 @@ def _add_study(sub) -> None:
 
 
 def _cmd_studies(args) -> int:
-    from .study import builtin_studies
+    from .study.runner import builtin_studies
 
     for name, description in builtin_studies().items():
         print(f"{name:16s} {description}")
@@ -583,9 +583,9 @@ def _cmd_studies(args) -> int:
 
 
 def _cmd_study(args) -> int:
-    from .rundir import RunDirectoryError
-    from .study import StudyError, is_finished, load_study, resolve_cases, run_study
-    from .study_reports import write_report
+    from .runtime.rundir import RunDirectoryError
+    from .study.reports import write_report
+    from .study.runner import StudyError, is_finished, load_study, resolve_cases, run_study
 
     try:
         study = load_study(args.study)
@@ -621,7 +621,7 @@ def _cmd_study(args) -> int:
               f"{check.detail}")
     print(f"report in {args.out / 'report.md'}; figures: {', '.join(str(p) for p in report.figures)}")
     if args.export:
-        from .export import ExportError, export_study
+        from .study.export import ExportError, export_study
 
         try:
             print(f"series exported to {export_study(args.out, args.export)}")
@@ -645,7 +645,7 @@ def _add_schema(sub) -> None:
 
 
 def _cmd_schema(args) -> int:
-    from .schema import schema_json
+    from .setup.schema import schema_json
 
     text = schema_json()
     if args.out is None:

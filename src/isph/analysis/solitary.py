@@ -17,7 +17,7 @@ import math
 
 import numpy as np
 
-from ..motion import GoringSolitary
+from ..setup.motion import GoringSolitary
 
 #: width (s) of the moving average applied to a gauge series before its crest is read
 CREST_SMOOTHING = 0.1

@@ -3,7 +3,7 @@
 A 2-D model converges to a 2-D solution, not to the tank: at the experiment's sensor every
 converged 2-D code reads about 40% below the measured plateau. So the model is validated first
 against converged 2-D solutions at four 8.4 mm sensors P1-P4 on the downstream wall (centres 6,
-30, 60 and 160 mm up; :data:`isph.reference.ZHOU_2D_SENSORS`): De Courcy et al. (2024) and
+30, 60 and 160 mm up; :data:`isph.analysis.reference.ZHOU_2D_SENSORS`): De Courcy et al. (2024) and
 TrixiParticles.jl's H/dx = 400 runs. Per sensor, in t* = t sqrt(g/H) and p* = p / (rho g H):
 
 * the means of p* over 3 <= t* <= 5 and 4 <= t* <= 6 (time averages of the series);

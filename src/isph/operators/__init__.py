@@ -1,6 +1,8 @@
 """Interchangeable pressure-gradient schemes, selected by name.
 
 ``get_scheme("c1ki").prepare(stencil).gradient(p)`` is the whole interface.
+
+Layer 2, the discrete operators: may import :mod:`isph.sph` only.
 """
 
 from __future__ import annotations

@@ -15,8 +15,8 @@ from dataclasses import dataclass
 import numba
 import numpy as np
 
-from ..kernels import Kernel, get_kernel
-from ..neighbours import NeighbourList, find_neighbours
+from ..sph.kernels import Kernel, get_kernel
+from ..sph.neighbours import NeighbourList, find_neighbours
 
 #: Fallback threshold on the normalised SFDI determinant (docs/method.md §7.6).
 SFDI_MIN_DETERMINANT = 0.05

@@ -19,8 +19,8 @@ from __future__ import annotations
 import numba
 import numpy as np
 
-from .operators.base import GradientOperator
-from .operators.stencil import Stencil
+from ..operators.base import GradientOperator
+from ..operators.stencil import Stencil
 
 #: unsigned indices in the pair loops: Numba then skips its negative-index wrap-around test
 U = numba.uint64

@@ -1,9 +1,9 @@
-"""Turn a checked :class:`~isph.config.Case` into the initial particle set.
+"""Turn a checked :class:`~isph.setup.config.Case` into the initial particle set.
 
 Also performs the geometric checks that need generated particles: fluid outside the
 walls or overlapping them, probes outside the domain (a pressure sensor off its wall line is
-refused with the case, isph.config). Problems are raised together as a
-:class:`~isph.config.CaseError`, before any time step.
+refused with the case, isph.setup.config). Problems are raised together as a
+:class:`~isph.setup.config.CaseError`, before any time step.
 """
 
 from __future__ import annotations
@@ -13,8 +13,7 @@ import math
 import numpy as np
 from scipy.spatial import cKDTree
 
-from .config import Case, CaseError
-from .geometry import (
+from ..sph.geometry import (
     assign_owners,
     fill_ellipse,
     fill_polygon,
@@ -24,7 +23,8 @@ from .geometry import (
     signed_distance_to_walls,
     wall_particles,
 )
-from .particles import ParticleSet
+from ..sph.particles import ParticleSet
+from .config import Case, CaseError
 
 #: the most particles a case may create (about 4 kB of memory each in a run, docs/robustness.md: some 20 GB)
 MAX_PARTICLES = 5_000_000

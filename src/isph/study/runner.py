@@ -5,7 +5,7 @@ own study is a file of the same form (docs/studies.md)::
 
     name = "impact_pressure"
     description = "one line"
-    report = "impact_pressure"        # tables and figures made afterwards (isph.study_reports)
+    report = "impact_pressure"        # tables and figures made afterwards (isph.study.reports)
 
     [[grid]]                          # every combination of the lists below is one run
     case = "zhou_dam_break"           # a built-in case or a case file (relative to the study file)
@@ -24,7 +24,6 @@ their checkpoints (or starts them again if they had none). The probe series of a
 
 from __future__ import annotations
 
-import csv
 import itertools
 import json
 import logging
@@ -37,7 +36,7 @@ from importlib import resources
 from pathlib import Path
 from typing import Any, Sequence
 
-from .config import Case, CaseError, dump_case
+from ..setup.config import Case, CaseError, dump_case
 
 _GRID_KEYS = {"case", "scheme", "dx", "set", "label"}
 _STUDY_KEYS = {"name", "description", "report", "grid"}
@@ -131,7 +130,7 @@ def study_from_dict(data: dict, source: str = "study", base: Path | None = None)
     if not isinstance(name, str) or not name:
         problems.append("name: required, a non-empty string")
     report = data.get("report", "probes")
-    from .study_reports import REPORTS
+    from .reports import REPORTS
 
     if report not in REPORTS:
         problems.append(f"report: {report!r} is not one of {', '.join(REPORTS)}")
@@ -188,7 +187,7 @@ def load_study(name_or_path: str) -> Study:
 
 def resolve_cases(study: Study, extra_overrides: Sequence[str] = ()) -> dict[str, Case]:
     """The resolved case of every run (all problems of all runs reported together)."""
-    from .cases import load_case
+    from ..setup.cases import load_case
 
     cases, problems = {}, []
     for run in study.runs:
@@ -208,8 +207,8 @@ def same_case(run_dir: Path, case: Case) -> bool:
     """``run_dir/case.toml`` is this case, reading the same data files (the SHA-256 of a time_series
     CSV in the run's manifest). The cases are compared as loaded by this version's schema, so a
     key added since the run was made counts with its default value."""
-    from .config import load_case_file
-    from .rundir import MANIFEST_NAME, data_files
+    from ..runtime.rundir import MANIFEST_NAME, data_files
+    from ..setup.config import load_case_file
 
     try:
         if dump_case(load_case_file(run_dir / "case.toml")) != dump_case(case):
@@ -230,7 +229,7 @@ def is_finished(run_dir: Path, case: Case) -> bool:
 
 def estimated_cost(case: Case) -> float:
     """Relative cost of a run, particles x steps ~ particles / dx x t_end, to start the longest first."""
-    from .initial_state import estimated_particles
+    from ..setup.initial_state import estimated_particles
 
     return estimated_particles(case) / case.resolution.dx * case.time.t_end
 
@@ -241,8 +240,8 @@ def execute_run(case: Case, run_dir: str, threads: int) -> dict:
     in its summary; the failure is returned, not raised."""
     import numba
 
-    from .checkpoint import CheckpointError
-    from .simulation import SimulationError, run_case
+    from ..runtime.checkpoint import CheckpointError
+    from ..runtime.simulation import SimulationError, run_case
 
     numba.set_num_threads(max(1, min(threads, numba.config.NUMBA_NUM_THREADS)))
     path = Path(run_dir)
@@ -273,7 +272,7 @@ def run_study(study: Study, out_dir: Path, scheduler: str | None = None, workers
     """Run every unfinished run of ``study`` into ``out_dir/runs`` through dask.distributed, then
     collect the series. ``scheduler``: the address of an existing cluster (isph installed on its
     workers); default: a local cluster of ``workers`` processes (default: one per core)."""
-    from .rundir import DirectoryLock
+    from ..runtime.rundir import DirectoryLock
 
     out_dir = Path(out_dir)
     cases = resolve_cases(study, extra_overrides)
@@ -336,41 +335,7 @@ def _run_study_in(study, out_dir, cases, scheduler, workers, threads_per_run, pr
     for run in study.runs:
         path = runs_dir / run.run_id / "summary.json"
         result.summaries[run.run_id] = json.loads(path.read_text()) if path.is_file() else {"status": "missing"}
-    from .study_reports import write_report
+    from .reports import write_report
 
     result.report = write_report(study, cases, out_dir)
     return result
-
-
-# ------------------------------------------------------------------------------------------ collecting
-
-
-def collect(study: Study, cases: dict[str, Case], out_dir: Path) -> tuple[Path, Path]:
-    """Write ``runs.csv`` (one row per run) and ``series.csv`` (run, time, probe, value) in ``out_dir``."""
-    from .io import read_probes
-
-    out_dir = Path(out_dir)
-    runs_csv, series_csv = out_dir / "runs.csv", out_dir / "series.csv"
-    with open(runs_csv, "w", newline="") as fr, open(series_csv, "w", newline="") as fs:
-        rw, sw = csv.writer(fr), csv.writer(fs)
-        rw.writerow(["run", "case", "scheme", "dx", "n_fluid", "status", "steps", "t_end", "wall_seconds",
-                     "ppe_iterations_mean"])
-        sw.writerow(["run", "case", "scheme", "dx", "t", "probe", "value"])
-        for run in study.runs:
-            case = cases[run.run_id]
-            run_dir = out_dir / "runs" / run.run_id
-            summary: dict[str, Any] = {}
-            if (run_dir / "summary.json").is_file():
-                summary = json.loads((run_dir / "summary.json").read_text())
-            rw.writerow([run.run_id, case.name, case.solver.scheme, f"{case.resolution.dx:g}",
-                         summary.get("n_fluid", ""), summary.get("status", "missing"), summary.get("steps", ""),
-                         summary.get("t_end", ""), f"{summary.get('wall_seconds', math.nan):.1f}",
-                         f"{summary.get('ppe_iterations_mean', math.nan):.1f}"])
-            if not (run_dir / "probes.csv").is_file():
-                continue
-            header, data = read_probes(run_dir)
-            for row in data:
-                for name, value in zip(header[1:], row[1:]):
-                    sw.writerow([run.run_id, case.name, case.solver.scheme, f"{case.resolution.dx:g}",
-                                 f"{row[0]:.9g}", name, f"{value:.9g}"])
-    return runs_csv, series_csv

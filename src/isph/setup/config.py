@@ -17,8 +17,8 @@ from typing import Any, Sequence
 
 import tomli_w
 
-from .kernels import KERNELS
-from .operators import SCHEMES
+from ..operators import SCHEMES
+from ..sph.kernels import KERNELS
 
 
 class CaseError(ValueError):
@@ -203,8 +203,8 @@ MOTION_LAWS = ("none", "goring_solitary", "sinusoid", "time_series")
 
 @dataclass(frozen=True)
 class Motion:
-    law: str = _f("none", "str", "", "prescribed rigid translation of the wall (module isph.motion): none = fixed; "
-                  "goring_solitary = Goring (1978) solitary-wave piston (needs wave_height, depth); sinusoid = "
+    law: str = _f("none", "str", "", "prescribed rigid translation of the wall (module isph.setup.motion): none = "
+                  "fixed; goring_solitary = Goring (1978) solitary-wave piston (needs wave_height, depth); sinusoid = "
                   "amplitude sin(2 pi t / period) (needs amplitude, period); time_series = displacement samples "
                   "from a CSV file (needs file)", choices=MOTION_LAWS)
     direction: tuple = _f((1.0, 0.0), "vec2", "-", "direction of the translation (normalised)")
@@ -588,7 +588,7 @@ def _validate_sensor(pr: "Probe", key: str, walls: tuple, dx: float, errors: lis
         position = wall_point_at_height(lines[pr.wall], pr.height)
     if position is None or not all(math.isfinite(v) for v in position) or not lines:
         return
-    from .geometry import nearest_segment
+    from ..sph.geometry import nearest_segment
 
     names = [pr.wall] if pr.wall is not None else list(lines)
     iw, seg, dist, along = nearest_segment([lines[n] for n in names], position)
@@ -846,7 +846,7 @@ _KIND_NAMES = {"str": "string", "float": "number", "int": "integer", "bool": "tr
 
 
 def schema_markdown() -> str:
-    """The key table of docs/cases.md, generated from the schema (``python -m isph.config``)."""
+    """The key table of docs/cases.md, generated from the schema (``python -m isph.setup.config``)."""
     lines = ["| key | type | unit | allowed | default | meaning |", "|---|---|---|---|---|---|"]
     for key, kind, unit, default, doc, allowed in schema_rows():
         optional = kind.endswith("?")

@@ -23,7 +23,7 @@ pressures are eliminated through p_d = p_w(d) + c_d (docs/method.md §6.5). Rows
   compares the two).
 
 The matrix is non-symmetric (the wall rows), so the solve is BiCGStab preconditioned by
-algebraic multigrid, warm-started from the previous pressure (:mod:`isph.linear_solvers`).
+algebraic multigrid, warm-started from the previous pressure (:mod:`isph.solver.linear_solvers`).
 """
 
 from __future__ import annotations
@@ -34,10 +34,10 @@ import numba
 import numpy as np
 import scipy.sparse as sp
 
+from ..operators.stencil import NO_SKIP, SFDI_MIN_DETERMINANT, Stencil, sfdi_row
+from ..operators.sums import ETA2_OVER_H2
+from ..sph.particles import Kind
 from .linear_solvers import make_linear_solver
-from .operators.stencil import NO_SKIP, SFDI_MIN_DETERMINANT, Stencil, sfdi_row
-from .operators.sums import ETA2_OVER_H2
-from .particles import Kind
 
 _DUMMY = np.int8(Kind.DUMMY)
 #: unsigned indices in the assembly's loops: Numba then skips its negative-index wrap-around test
@@ -162,7 +162,7 @@ def _assemble(offsets, indices, xij, yij, rij, w, dwdr, kind, owner, dirichlet, 
 
 
 class PressureSolver:
-    """Assembles and solves the PPE of one step; the linear solver (:mod:`isph.linear_solvers`)
+    """Assembles and solves the PPE of one step; the linear solver (:mod:`isph.solver.linear_solvers`)
     keeps its AMG hierarchy and the previous pressure serves as warm start."""
 
     def __init__(self, rtol: float = 1e-8, max_iterations: int = 200, method: str = "bicgstab",

@@ -1,7 +1,7 @@
 """A study's probe series as one netCDF file for xarray (``isph study ... --export nc``).
 
 The study collects its series into ``series.csv`` (one row per run, time and probe; module
-:mod:`isph.study`) and its runs into ``runs.csv``. :func:`export_study` turns them into an
+:mod:`isph.study.runner`) and its runs into ``runs.csv``. :func:`export_study` turns them into an
 :class:`xarray.Dataset` with dimensions ``run``, ``probe`` and ``sample``:
 
 * ``value(run, probe, sample)`` - the probe readings (NaN: dry, or past the run's last sample);
@@ -21,7 +21,7 @@ from pathlib import Path
 
 import numpy as np
 
-from . import __version__
+from .._version import __version__
 
 FORMATS = ("nc",)
 
@@ -46,7 +46,7 @@ def study_dataset(study_dir: Path):
     """The study's series and runs as an :class:`xarray.Dataset` (see the module docstring)."""
     import xarray as xr
 
-    from .io import describe_probes
+    from ..runtime.io import describe_probes
 
     study_dir = Path(study_dir)
     series_csv = study_dir / "series.csv"

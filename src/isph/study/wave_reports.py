@@ -18,14 +18,14 @@ from pathlib import Path
 
 import numpy as np  # noqa: E402
 
-from .analysis.solitary import celerity, crest, moving_average, profile_error, surface_profile  # noqa: E402
-from .config import Case  # noqa: E402
-from .motion import GoringSolitary  # noqa: E402
+from ..analysis.solitary import celerity, crest, moving_average, profile_error, surface_profile  # noqa: E402
+from ..setup.config import Case  # noqa: E402
+from ..setup.motion import GoringSolitary  # noqa: E402
 from .plots import (
     _save,  # noqa: E402
     plt,  # noqa: E402 (figures without pyplot: the user's backend is left alone)
 )
-from .study_reports import Report, ReportCheck, _checks_markdown, _fmt, _md_table, _probe, _runs, _write_csv  # noqa
+from .tools import Report, ReportCheck, checks_markdown, finished_runs, fmt, md_table, probe_series, write_csv
 
 #: the paper's profile-error time (Fig. 11)
 ERROR_TIME = 15.32
@@ -52,7 +52,7 @@ def _frame_at(run_dir: Path, t: float):
     """(time, fluid positions, fluid pressure, all points, kinds) of the snapshot nearest t."""
     import meshio
 
-    from .io import read_pvd
+    from ..runtime.io import read_pvd
 
     frames = read_pvd(run_dir)
     if not frames:
@@ -89,7 +89,7 @@ def wave_metrics(case: Case, run_dir: Path) -> dict:
     out = {"dx": case.resolution.dx, "d_over_dx": law.depth / case.resolution.dx, "A": law.wave_height,
            "c_theory": law.celerity, "variant": variant(case), "label": _label(case), "gauges": {}}
     for name, x in _gauges(case):
-        s = _probe(run_dir, name)
+        s = probe_series(run_dir, name)
         if s is None:
             continue
         h, tc = crest(*s)
@@ -172,7 +172,7 @@ def plot_gauges(entries, path: Path) -> Path:
     for ax, name in zip(axes[:, 0], names):
         law, x = None, None
         for run_id, case, run_dir, _ in entries:
-            s = _probe(run_dir, name)
+            s = probe_series(run_dir, name)
             if s is None:
                 continue
             law = _piston_law(case)
@@ -192,7 +192,8 @@ def plot_gauges(entries, path: Path) -> Path:
 def report_solitary_wave(study, cases: dict[str, Case], out_dir: Path) -> Report:
     out_dir = Path(out_dir)
     rep = Report()
-    entries = [(run.run_id, case, run_dir, summary) for run, case, run_dir, summary in _runs(study, cases, out_dir)]
+    entries = [(run.run_id, case, run_dir, summary)
+               for run, case, run_dir, summary in finished_runs(study, cases, out_dir)]
     metrics = []
     for run_id, case, run_dir, summary in entries:
         m = wave_metrics(case, run_dir)
@@ -207,11 +208,11 @@ def report_solitary_wave(study, cases: dict[str, Case], out_dir: Path) -> Report
     for m in metrics:
         pr = m.get("profile", {})
         rows.append([m["run"], f"{m['d_over_dx']:.3g}", m["variant"] or "default", m["n"]]
-                    + [_fmt(100 * _kept(m, n), ".1f") for n in gauge_names]
-                    + [_fmt(m["celerity"], ".4f"), _fmt(m["celerity"] / m["c_theory"] - 1, "+.2%"),
-                       _fmt(100 * pr.get("E", math.nan), ".2f"), _fmt(100 * pr.get("E_shape", math.nan), ".2f"),
-                       _fmt(pr.get("phase_lag", math.nan), "+.3f"), _fmt(m["wall"], ".0f")])
-    rep.tables.append(_write_csv(out_dir / "solitary_wave.csv", header, rows))
+                    + [fmt(100 * _kept(m, n), ".1f") for n in gauge_names]
+                    + [fmt(m["celerity"], ".4f"), fmt(m["celerity"] / m["c_theory"] - 1, "+.2%"),
+                       fmt(100 * pr.get("E", math.nan), ".2f"), fmt(100 * pr.get("E_shape", math.nan), ".2f"),
+                       fmt(pr.get("phase_lag", math.nan), "+.3f"), fmt(m["wall"], ".0f")])
+    rep.tables.append(write_csv(out_dir / "solitary_wave.csv", header, rows))
     plain = [m for m in metrics if not m["variant"]]
     finest = min(plain, key=lambda m: m["dx"], default=None)
     if finest is not None:
@@ -229,8 +230,8 @@ def report_solitary_wave(study, cases: dict[str, Case], out_dir: Path) -> Report
         rep.figures.append(plot_gauges(entries, out_dir / "solitary_gauges.png"))
     rep.markdown = ("## Solitary wave propagation\n\nCrest: maximum of each gauge after a 0.1 s moving average, "
                     "per cent of A; celerity: slope of gauge x against crest time (x >= 5 m); E: mean |eta - "
-                    f"eta_ana| / A within 3/k of the crest at t = {ERROR_TIME:g} s.\n\n" + _md_table(header, rows)
-                    + "\n\n" + _checks_markdown(rep.checks))
+                    f"eta_ana| / A within 3/k of the crest at t = {ERROR_TIME:g} s.\n\n" + md_table(header, rows)
+                    + "\n\n" + checks_markdown(rep.checks))
     return rep
 
 
@@ -244,7 +245,7 @@ def impact_metrics(case: Case, run_dir: Path) -> dict:
     out = {"angle": angles[0] if angles else 90.0, "H": law.wave_height,
            "d": law.depth}
     for name in ("Set1", "Set2"):
-        s = _probe(run_dir, name)
+        s = probe_series(run_dir, name)
         if s is None:
             continue
         h, tc = crest(*s)
@@ -252,12 +253,12 @@ def impact_metrics(case: Case, run_dir: Path) -> dict:
         # the reflected wave comes back after the incident crest has passed (> 1 s later at Set2)
         out[name]["reflected"], out[name]["t_reflected"] = crest(*s, after=tc + 1.0)
     for name in ("P1", "P2"):
-        s = _probe(run_dir, name)
+        s = probe_series(run_dir, name)
         if s is not None:
             sm = moving_average(s[0], s[1], 0.02)
             i = int(np.nanargmax(sm))
             out[name] = {"peak": float(sm[i]), "t_peak": float(s[0][i]), "raw_peak": float(np.nanmax(s[1]))}
-    s = _probe(run_dir, "runup")
+    s = probe_series(run_dir, "runup")
     if s is not None:
         i = int(np.nanargmax(s[1]))
         out["runup"] = {"max": float(s[1][i]), "t_max": float(s[0][i]), "R": float(s[1][i]) - law.depth}
@@ -269,7 +270,7 @@ def plot_impact_series(entries, names, ylabel: str, scale, path: Path) -> Path:
     fig, axes = plt.subplots(len(names), 1, figsize=(9, 2.6 * len(names)), sharex=True, squeeze=False)
     for ax, name in zip(axes[:, 0], names):
         for run_id, case, run_dir, m in entries:
-            s = _probe(run_dir, name)
+            s = probe_series(run_dir, name)
             if s is not None:
                 ax.plot(s[0], s[1] / scale(case), lw=1.0, label=f"{m['angle']:g} deg")
         ax.set_ylabel(f"{name}: {ylabel}", fontsize=8)
@@ -309,7 +310,7 @@ def report_solitary_impact(study, cases: dict[str, Case], out_dir: Path) -> Repo
     out_dir = Path(out_dir)
     rep = Report()
     entries = []
-    for run, case, run_dir, summary in _runs(study, cases, out_dir):
+    for run, case, run_dir, summary in finished_runs(study, cases, out_dir):
         m = impact_metrics(case, run_dir)
         m.update(run=run.run_id, wall=float(summary.get("wall_seconds", math.nan)))
         entries.append((run.run_id, case, run_dir, m))
@@ -322,14 +323,14 @@ def report_solitary_impact(study, cases: dict[str, Case], out_dir: Path) -> Repo
     for run_id, case, run_dir, m in entries:
         s1, s2 = m.get("Set1", {}), m.get("Set2", {})
         ru = m.get("runup", {})
-        rows.append([run_id, f"{m['angle']:g}", _fmt(s1.get("incident"), ".4f"), _fmt(s2.get("incident"), ".4f"),
-                     _fmt(s2.get("reflected"), ".4f"), _fmt(s2.get("t_reflected"), ".2f"),
-                     _fmt(m.get("P1", {}).get("peak"), ".0f"), _fmt(m.get("P2", {}).get("peak"), ".0f"),
-                     _fmt(m.get("P1", {}).get("raw_peak"), ".0f") + " / "
-                     + _fmt(m.get("P2", {}).get("raw_peak"), ".0f"),
-                     _fmt(ru.get("max"), ".3f"), _fmt(ru.get("R"), ".3f"),
-                     _fmt(ru.get("R", math.nan) / m["H"], ".2f"), _fmt(m["wall"], ".0f")])
-    rep.tables.append(_write_csv(out_dir / "solitary_impact.csv", header, rows))
+        rows.append([run_id, f"{m['angle']:g}", fmt(s1.get("incident"), ".4f"), fmt(s2.get("incident"), ".4f"),
+                     fmt(s2.get("reflected"), ".4f"), fmt(s2.get("t_reflected"), ".2f"),
+                     fmt(m.get("P1", {}).get("peak"), ".0f"), fmt(m.get("P2", {}).get("peak"), ".0f"),
+                     fmt(m.get("P1", {}).get("raw_peak"), ".0f") + " / "
+                     + fmt(m.get("P2", {}).get("raw_peak"), ".0f"),
+                     fmt(ru.get("max"), ".3f"), fmt(ru.get("R"), ".3f"),
+                     fmt(ru.get("R", math.nan) / m["H"], ".2f"), fmt(m["wall"], ".0f")])
+    rep.tables.append(write_csv(out_dir / "solitary_impact.csv", header, rows))
     by_angle = {m["angle"]: m for _, _, _, m in entries}
     if 90.0 in by_angle and 120.0 in by_angle:
         r90 = by_angle[90.0].get("Set2", {}).get("reflected", math.nan)
@@ -347,7 +348,7 @@ def report_solitary_impact(study, cases: dict[str, Case], out_dir: Path) -> Repo
     rep.markdown = ("## Solitary wave impact on vertical and inclined walls\n\nIncident / reflected crest: the "
                     "largest elevation (0.1 s moving average) and the largest one more than 1 s after it; P1, P2: "
                     "dynamic pressure (total minus rho0 g (d - z)) after a 0.02 s moving average; run-up: the "
-                    "highest water within 2 dx of the end wall.\n\n" + _md_table(header, rows) + "\n\n"
-                    + _checks_markdown(rep.checks))
+                    "highest water within 2 dx of the end wall.\n\n" + md_table(header, rows) + "\n\n"
+                    + checks_markdown(rep.checks))
     return rep
 

@@ -16,8 +16,8 @@ import functools
 import numba
 import numpy as np
 
-from .operators.stencil import Stencil
-from .particles import ParticleSet
+from ..operators.stencil import Stencil
+from ..sph.particles import ParticleSet
 
 #: unsigned indices in the pair loops: Numba then skips its negative-index wrap-around test
 U = numba.uint64
@@ -55,7 +55,7 @@ def wall_fluid_reference(kernel, dx: float, h: float) -> float:
     The wall particle sits dx/2 behind the wall line and the first fluid row dx/2 in front,
     so the fluid is the half lattice at distances >= dx along the normal.
     """
-    from .geometry import fill_rectangle
+    from ..sph.geometry import fill_rectangle
 
     m = int(np.ceil(kernel.support * h / dx)) + 1
     pts = fill_rectangle((-(m + 0.5) * dx, 0.5 * dx), ((m + 0.5) * dx, (m + 1.5) * dx), dx)
@@ -88,8 +88,8 @@ def _fluid_and_boundary_sums(offsets, indices, w, n_fluid, lo_row, hi_row, fluid
 
 @functools.lru_cache(maxsize=16)
 def _lattice_number_density(kernel_name: str, dx: float, h: float) -> float:
+    from ..sph.kernels import get_kernel
     from .free_surface import reference_number_density
-    from .kernels import get_kernel
 
     return reference_number_density(get_kernel(kernel_name), dx, h)
 

@@ -23,8 +23,8 @@ from pathlib import Path
 
 import numpy as np
 
-from .config import Case
-from .io import read_probes, read_pvd
+from ..runtime.io import read_probes, read_pvd
+from ..setup.config import Case
 from .reference import martin_moyce_column, martin_moyce_front
 
 FRONT_TOLERANCE = 0.05

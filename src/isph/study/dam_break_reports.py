@@ -1,11 +1,11 @@
-"""The tables, figures and checks made from a finished study (``report = ...`` in the study file).
+"""The dam-break reports of a finished study: ``probes``, ``impact_pressure``, ``height_series``.
 
 * ``probes``: every probe of every run on one figure per probe.
 * ``impact_pressure``: the Zhou et al. (1999) sensor against Buchner's curve - the paper's Fig. 8
   (history per scheme and resolution), Fig. 9 (error against N) and Fig. 7 (snapshots).
 * ``height_series``: the paper's Fig. 6 (p / (rho g L) against t sqrt(g/L) per H/L and N) and
   the peak pressure against H/L.
-* ``solitary_wave``, ``solitary_impact``: Figs. 10-17, in :mod:`isph.wave_reports`.
+* ``solitary_wave``, ``solitary_impact``: Figs. 10-17, in :mod:`isph.study.wave_reports`.
 
 Definitions (docs/validation.md): a pressure series is first smoothed by a centred moving
 average of width 0.1 in non-dimensional time (a sensor and a digitised curve do not resolve
@@ -18,16 +18,27 @@ difference sqrt(sum (p*_sim - p*_exp)^2 / sum p*_exp^2) over the digitised point
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
-from .analysis.signals import first_crossing, relative_l2, smooth  # noqa: F401 (the report's definitions)
-from .config import Case
+from ..analysis.signals import first_crossing, relative_l2, smooth  # noqa: F401 (the report's definitions)
+from ..setup.config import Case
+from .tools import (
+    SMOOTHING,
+    Report,
+    ReportCheck,
+    checks_markdown,
+    finished_runs,
+    fmt,
+    md_table,
+    normalised_series,
+    pressure_units,
+    probe_series,
+    write_csv,
+)
 
-#: width of the moving average applied before rise, peak and error, in non-dimensional time
-SMOOTHING = 0.1
 #: Zhou impact window and plateau, in t sqrt(g/H)
 ERROR_WINDOW = (2.0, 7.0)
 PLATEAU_WINDOW = (3.0, 5.0)
@@ -41,91 +52,6 @@ PAPER_PEAKS = {1.0: 0.4, 2.0: 0.8, 4.0: 1.6}
 FIG7_TIMES = (0.0, 3.0, 6.0, 6.75, 9.0, 12.0)
 
 
-@dataclass
-class ReportCheck:
-    name: str
-    value: float
-    limit: float
-    passed: bool
-    detail: str = ""
-
-
-@dataclass
-class Report:
-    figures: list[Path] = field(default_factory=list)
-    tables: list[Path] = field(default_factory=list)
-    checks: list[ReportCheck] = field(default_factory=list)
-    markdown: str = ""
-
-
-# ------------------------------------------------------------------------------------------ helpers
-
-
-def _probe(run_dir: Path, name: str):
-    from .io import read_probes
-
-    header, data = read_probes(run_dir)
-    if name not in header or not len(data):
-        return None
-    return data[:, 0], data[:, header.index(name)]
-
-
-def _units(case: Case, length: str) -> tuple[float, float]:
-    """(time unit sqrt(l/g), pressure unit rho0 g l) of a dam break, l = the column's ``height`` or ``width``."""
-    from .validation import column_geometry
-
-    _, L, H = column_geometry(case)
-    g = float(np.linalg.norm(case.physics.gravity))
-    scale = H if length == "height" else L
-    return math.sqrt(scale / g), case.physics.rho0 * g * scale
-
-
-def _normalised(case: Case, run_dir: Path, probe: str, length: str):
-    """(t / time unit, p / pressure unit) of a pressure probe, or None if the run has no such probe."""
-    s = _probe(run_dir, probe)
-    if s is None:
-        return None
-    time_unit, pressure_unit = _units(case, length)
-    return s[0] / time_unit, s[1] / pressure_unit
-
-
-def _md_table(header: list[str], rows: list[list]) -> str:
-    out = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
-    out += ["| " + " | ".join(str(c) for c in r) + " |" for r in rows]
-    return "\n".join(out)
-
-
-def _write_csv(path: Path, header: list[str], rows: list[list]) -> Path:
-    import csv
-
-    with open(path, "w", newline="") as fh:
-        w = csv.writer(fh)
-        w.writerow(header)
-        w.writerows(rows)
-    return path
-
-
-def _fmt(v, spec=".3f") -> str:
-    return "-" if v is None or (isinstance(v, float) and not math.isfinite(v)) else format(v, spec)
-
-
-def _runs(study, cases, out_dir):
-    """(run spec, case, run dir, summary) of every run that left a probe series."""
-    import json
-
-    for run in study.runs:
-        run_dir = Path(out_dir) / "runs" / run.run_id
-        if not (run_dir / "probes.csv").is_file():
-            continue
-        summary = json.loads((run_dir / "summary.json").read_text()) if (run_dir / "summary.json").is_file() else {}
-        yield run, cases[run.run_id], run_dir, summary
-
-
-def _checks_markdown(checks: list[ReportCheck]) -> str:
-    if not checks:
-        return ""
-    rows = [[c.name, _fmt(c.value), _fmt(c.limit), "pass" if c.passed else "FAIL", c.detail] for c in checks]
-    return "## Checks\n\n" + _md_table(["check", "value", "limit", "result", "detail"], rows) + "\n"
 
 
 # ------------------------------------------------------------------------------------------ probes
@@ -136,7 +62,7 @@ def report_probes(study, cases: dict[str, Case], out_dir: Path) -> Report:
     from .plots import plot_probe_overlay, probe_units
 
     rep = Report()
-    runs = list(_runs(study, cases, out_dir))
+    runs = list(finished_runs(study, cases, out_dir))
     names = list(dict.fromkeys(p.name for _, c, _, _ in runs for p in c.probes))
     units = {}
     for _, _, run_dir, _ in runs:
@@ -145,7 +71,7 @@ def report_probes(study, cases: dict[str, Case], out_dir: Path) -> Report:
     for name in names:
         series = []
         for run, case, run_dir, _ in runs:
-            s = _probe(run_dir, name)
+            s = probe_series(run_dir, name)
             if s is not None:
                 series.append((run.run_id, case.solver.scheme, s[0], s[1]))
         rep.figures.append(plot_probe_overlay(series, name, Path(out_dir) / f"probe_{name}.png",
@@ -172,7 +98,7 @@ class ImpactMetrics:
 
 def zhou_reference() -> dict:
     """Buchner's P1 curve and the numbers derived from it with the report's definitions."""
-    from .reference import buchner_pressure
+    from ..analysis.reference import buchner_pressure
 
     t, p = buchner_pressure("trixi", "P1")
     m = (t >= PLATEAU_WINDOW[0]) & (t <= PLATEAU_WINDOW[1])
@@ -193,12 +119,12 @@ def impact_metrics(run_id: str, case: Case, ts: np.ndarray, ps: np.ndarray, summ
 
 
 def _impact_row(m: ImpactMetrics, ref: dict) -> list:
-    return [m.run_id, m.scheme, f"{m.dx:g}", m.n_fluid, _fmt(m.rise, ".2f"), _fmt(m.rise - ref["rise"], "+.2f"),
-            _fmt(m.plateau), _fmt(100 * (m.plateau / ref["plateau"] - 1), "+.1f") + "%", _fmt(m.error),
-            _fmt(m.peak, ".2f"), _fmt(m.t_end, ".2f"), _fmt(m.wall_seconds, ".0f")]
+    return [m.run_id, m.scheme, f"{m.dx:g}", m.n_fluid, fmt(m.rise, ".2f"), fmt(m.rise - ref["rise"], "+.2f"),
+            fmt(m.plateau), fmt(100 * (m.plateau / ref["plateau"] - 1), "+.1f") + "%", fmt(m.error),
+            fmt(m.peak, ".2f"), fmt(m.t_end, ".2f"), fmt(m.wall_seconds, ".0f")]
 
 
-#: the converged references the 2-D comparison reads (isph.reference.zhou_2d_reference); the first leads
+#: the converged references the 2-D comparison reads (isph.analysis.reference.zhou_2d_reference); the first leads
 ZHOU_2D_SOURCES = ("decourcy", "trixi_wcsph", "trixi_edac")
 #: the done-when of the 2-D comparison: within 10% of the De Courcy means, rise within 0.2, at H/dx >= 60
 ZHOU_2D_MEAN_TOLERANCE = 0.10
@@ -211,18 +137,18 @@ def report_zhou_2d(runs: list, cases: dict[str, Case], out_dir: Path, rep: Repor
     """The four sensors P1-P4 of every run against the converged 2-D references (isph.analysis.zhou):
     a table per run and sensor, the references' own numbers, the error against N per scheme (the
     paper's Fig. 9 redone against the converged solution), the checks; returns the markdown."""
-    from .analysis import fit_order
-    from .analysis.zhou import SENSORS, combined_error, reference_metrics, sensor_metrics
+    from ..analysis import fit_order
+    from ..analysis.reference import zhou_2d_reference
+    from ..analysis.validation import column_geometry
+    from ..analysis.zhou import SENSORS, combined_error, reference_metrics, sensor_metrics
     from .plots import plot_zhou_2d_errors, plot_zhou_2d_histories
-    from .reference import zhou_2d_reference
-    from .validation import column_geometry
 
     refs = {src: {s: zhou_2d_reference(src, s) for s in SENSORS} for src in ZHOU_2D_SOURCES}
     own = {src: {s: reference_metrics(*refs[src][s], s) for s in SENSORS} for src in ZHOU_2D_SOURCES}
     dc = own["decourcy"]
     rows, per_run, series = [], [], {}
     for run, case, run_dir, summary in runs:
-        got = {s: _normalised(case, run_dir, s, "height") for s in SENSORS}
+        got = {s: normalised_series(case, run_dir, s, "height") for s in SENSORS}
         if any(v is None for v in got.values()):
             continue  # a run made before the case had the four sensors
         h_over_dx = column_geometry(case)[2] / case.resolution.dx
@@ -235,21 +161,21 @@ def report_zhou_2d(runs: list, cases: dict[str, Case], out_dir: Path, rep: Repor
         for k, m in enumerate(metrics):
             r = dc[m.sensor]
             rows.append([run.run_id, case.solver.scheme, f"{case.resolution.dx:g}", f"{h_over_dx:.0f}", m.sensor,
-                         _fmt(m.mean_35), _fmt(100 * (m.mean_35 / r.mean_35 - 1), "+.1f") + "%", _fmt(m.mean_46),
-                         _fmt(100 * (m.mean_46 / r.mean_46 - 1), "+.1f") + "%", _fmt(m.rise, ".2f"),
-                         _fmt(m.rise - r.rise, "+.2f"), _fmt(m.error), _fmt(others["trixi_wcsph"][k]),
-                         _fmt(others["trixi_edac"][k])])
+                         fmt(m.mean_35), fmt(100 * (m.mean_35 / r.mean_35 - 1), "+.1f") + "%", fmt(m.mean_46),
+                         fmt(100 * (m.mean_46 / r.mean_46 - 1), "+.1f") + "%", fmt(m.rise, ".2f"),
+                         fmt(m.rise - r.rise, "+.2f"), fmt(m.error), fmt(others["trixi_wcsph"][k]),
+                         fmt(others["trixi_edac"][k])])
     if not per_run:
         return ""
     header = ["run", "scheme", "dx (m)", "H/dx", "sensor", "mean 3-5", "vs De Courcy", "mean 4-6", "vs De Courcy",
               "rise t*", "rise - De Courcy", "L2 vs De Courcy", "L2 vs Trixi WCSPH", "L2 vs Trixi EDAC"]
-    rep.tables.append(_write_csv(Path(out_dir) / "zhou_2d_sensors.csv", header, rows))
-    ref_rows = [[src, s, _fmt(own[src][s].mean_35), _fmt(own[src][s].mean_46), _fmt(own[src][s].rise, ".2f")]
+    rep.tables.append(write_csv(Path(out_dir) / "zhou_2d_sensors.csv", header, rows))
+    ref_rows = [[src, s, fmt(own[src][s].mean_35), fmt(own[src][s].mean_46), fmt(own[src][s].rise, ".2f")]
                 for src in ZHOU_2D_SOURCES for s in SENSORS]
     schemes = list(dict.fromkeys(r[1] for r in per_run))
     slopes = {sc: fit_order([r[4] for r in per_run if r[1] == sc], [r[6] for r in per_run if r[1] == sc])
               for sc in schemes}
-    err_rows = [[sc, _fmt(slopes[sc], ".2f")] + [f"{r[6]:.3f} (N = {r[4]})" for r in
+    err_rows = [[sc, fmt(slopes[sc], ".2f")] + [f"{r[6]:.3f} (N = {r[4]})" for r in
                                                  sorted((r for r in per_run if r[1] == sc), key=lambda r: r[4])]
                 for sc in schemes]
     rep.figures.append(plot_zhou_2d_errors(per_run, slopes, Path(out_dir) / "zhou_2d_error.png"))
@@ -280,7 +206,7 @@ def report_zhou_2d(runs: list, cases: dict[str, Case], out_dir: Path, rep: Repor
         if sc in slopes and math.isfinite(slopes[sc]):
             rep.checks.append(ReportCheck(f"{sc}: the error against De Courcy falls with N (fitted slope)",
                                           slopes[sc], 0.0, slopes[sc] < 0.0,
-                                          ", ".join(_fmt(r[6]) for r in sorted((r for r in per_run if r[1] == sc),
+                                          ", ".join(fmt(r[6]) for r in sorted((r for r in per_run if r[1] == sc),
                                                                                key=lambda r: r[4]))))
     lowest = min(finest.values(), key=lambda r: r[6] if math.isfinite(r[6]) else math.inf, default=None)
     verdict = ""
@@ -296,36 +222,36 @@ def report_zhou_2d(runs: list, cases: dict[str, Case], out_dir: Path, rep: Repor
         "TrixiParticles.jl WCSPH and EDAC, H/dx = 400) at their four 8.4 mm sensors on the downstream wall, centred "
         "6, 30, 60 and 160 mm up. Means over 3 <= t* <= 5 and 4 <= t* <= 6; rise = first t* at which the smoothed "
         "p* reaches half the reference's 3-5 mean; L2 = relative L2 over 2.5 <= t* <= 5.5.\n\n"
-        "### The references\n\n" + _md_table(["reference", "sensor", "mean 3-5", "mean 4-6", "rise t*"], ref_rows)
-        + "\n\n### Every run\n\n" + _md_table(header, rows)
+        "### The references\n\n" + md_table(["reference", "sensor", "mean 3-5", "mean 4-6", "rise t*"], ref_rows)
+        + "\n\n### Every run\n\n" + md_table(header, rows)
         + "\n\n### Error against De Courcy against N (RMS over P1-P4 of the L2; the paper's Fig. 9 redone)\n\n"
-        + _md_table(["scheme", "slope"] + [f"N{i + 1}" for i in range(max((len(r) - 2 for r in err_rows), default=0))],
+        + md_table(["scheme", "slope"] + [f"N{i + 1}" for i in range(max((len(r) - 2 for r in err_rows), default=0))],
                     err_rows) + ("\n\n" + verdict if verdict else "") + "\n")
 
 
 def report_impact_pressure(study, cases: dict[str, Case], out_dir: Path) -> Report:
     """Paper Figs. 7-9 for the Zhou et al. (1999) dam break."""
-    from .analysis import fit_order
+    from ..analysis import fit_order
     from .plots import plot_impact_errors, plot_impact_histories, plot_snapshot_panels
 
     out_dir = Path(out_dir)
     rep = Report()
     ref = zhou_reference()
     metrics, histories, low = [], [], []
-    for run, case, run_dir, summary in _runs(study, cases, out_dir):
-        series = _normalised(case, run_dir, "P", "height")
+    for run, case, run_dir, summary in finished_runs(study, cases, out_dir):
+        series = normalised_series(case, run_dir, "P", "height")
         if series is None:
             continue
         mt = impact_metrics(run.run_id, case, *series, summary, ref)
         metrics.append(mt)
         histories.append((mt, *series))
-        lower = _normalised(case, run_dir, "P_low", "height")
+        lower = normalised_series(case, run_dir, "P_low", "height")
         if lower is not None:
             low.append(impact_metrics(run.run_id, case, *lower, summary, ref))
     header = ["run", "scheme", "dx (m)", "N", "rise t*", "rise - data", "plateau p*", "plateau vs data",
               "error E", "peak p*", "t* reached", "wall s"]
     rows = [_impact_row(m, ref) for m in metrics]
-    rep.tables.append(_write_csv(out_dir / "impact_pressure.csv", header, rows))
+    rep.tables.append(write_csv(out_dir / "impact_pressure.csv", header, rows))
     schemes = list(dict.fromkeys(m.scheme for m in metrics))
     orders = {s: fit_order([m.n_fluid for m in metrics if m.scheme == s],
                              [m.error for m in metrics if m.scheme == s]) for s in schemes}
@@ -336,7 +262,8 @@ def report_impact_pressure(study, cases: dict[str, Case], out_dir: Path) -> Repo
     tank_note = ""
     if finest_c1ki is not None:
         run_dir = out_dir / "runs" / finest_c1ki.run_id
-        rep.figures.append(plot_snapshot_panels(run_dir, FIG7_TIMES, *_units(cases[finest_c1ki.run_id], "height"),
+        units = pressure_units(cases[finest_c1ki.run_id], "height")
+        rep.figures.append(plot_snapshot_panels(run_dir, FIG7_TIMES, *units,
                                                 out_dir / "impact_pressure_snapshots.png",
                                                 f"{finest_c1ki.run_id}: p / (rho g H)", "t sqrt(g/H)"))
         # against the measurement: shown, not a check - the 2-D limit is not the tank (report_zhou_2d)
@@ -345,23 +272,23 @@ def report_impact_pressure(study, cases: dict[str, Case], out_dir: Path) -> Repo
                      f"{finest_c1ki.plateau:.3f} (data {ref['plateau']:.3f}, "
                      f"{100 * (finest_c1ki.plateau / ref['plateau'] - 1):+.0f}%); the converged 2-D references read "
                      "about the same as isph here, not the measurement.")
-    order_rows = [[s, _fmt(orders[s], ".2f")] + [_fmt(m.error) for m in sorted(
+    order_rows = [[s, fmt(orders[s], ".2f")] + [fmt(m.error) for m in sorted(
         (m for m in metrics if m.scheme == s), key=lambda m: m.n_fluid)] for s in schemes]
     low_rows = [_impact_row(m, ref)[:9] for m in low]
     low_md = ("\n\n### The shifted probe some codes use (P_low: the same 0.09 m sensor 0.045 m lower, centre 0.115 m; "
               "not the experiment's position), against the same measurement\n\n"
-              + _md_table(header[:9], low_rows)) if low_rows else ""
-    markdown_2d = report_zhou_2d(list(_runs(study, cases, out_dir)), cases, out_dir, rep)
+              + md_table(header[:9], low_rows)) if low_rows else ""
+    markdown_2d = report_zhou_2d(list(finished_runs(study, cases, out_dir)), cases, out_dir, rep)
     rep.markdown = markdown_2d + "\n" + (
         f"## Against the tank: Buchner's measurement at the experiment's sensor (probe P)\n\nA measurement, "
         f"not a 2-D solution: every converged 2-D code reads about 40% below it at this sensor (above). "
         f"Data: Buchner (2002) P1, digitised; plateau mean "
         f"{ref['plateau']:.3f}, rise (half the plateau) at t* = {ref['rise']:.2f}. Error E: relative L2 over "
         f"{ERROR_WINDOW[0]:g} <= t* <= {ERROR_WINDOW[1]:g}; series smoothed over {SMOOTHING:g} in t*.\n\n"
-        + _md_table(header, rows) + "\n\n### Error against N (fitted slope of log E against log N)\n\n"
-        + _md_table(["scheme", "slope"] + [f"N{i + 1}" for i in range(max((len(r) - 2 for r in order_rows),
+        + md_table(header, rows) + "\n\n### Error against N (fitted slope of log E against log N)\n\n"
+        + md_table(["scheme", "slope"] + [f"N{i + 1}" for i in range(max((len(r) - 2 for r in order_rows),
                                                                            default=0))], order_rows)
-        + ("\n\n" + tank_note if tank_note else "") + low_md + "\n\n" + _checks_markdown(rep.checks))
+        + ("\n\n" + tank_note if tank_note else "") + low_md + "\n\n" + checks_markdown(rep.checks))
     return rep
 
 
@@ -377,11 +304,11 @@ PAPER_PEAK_TOLERANCE = 0.15
 
 
 def _height_entries(study, cases, out_dir, sensor):
-    from .validation import column_geometry
+    from ..analysis.validation import column_geometry
 
     entries = []
-    for run, case, run_dir, summary in _runs(study, cases, out_dir):
-        series = _normalised(case, run_dir, sensor, "width")
+    for run, case, run_dir, summary in finished_runs(study, cases, out_dir):
+        series = normalised_series(case, run_dir, sensor, "width")
         if series is None:
             continue
         _, L, H = column_geometry(case)
@@ -418,9 +345,9 @@ def report_height_series(study, cases: dict[str, Case], out_dir: Path) -> Report
         entries = _height_entries(study, cases, out_dir, sensor)
         if not entries:
             continue
-        rows += [[e["run"], sensor, f"{e['ratio']:g}", f"{e['dx']:.4g}", e["n"], _fmt(e["peak"]),
-                  _fmt(e["t_peak"], ".2f"), _fmt(PAPER_PEAKS.get(e["ratio"]), ".1f"), _fmt(e["peak"] / e["ratio"]),
-                  _fmt(e["wall"], ".0f")] for e in sorted(entries, key=lambda e: (e["ratio"], e["n"]))]
+        rows += [[e["run"], sensor, f"{e['ratio']:g}", f"{e['dx']:.4g}", e["n"], fmt(e["peak"]),
+                  fmt(e["t_peak"], ".2f"), fmt(PAPER_PEAKS.get(e["ratio"]), ".1f"), fmt(e["peak"] / e["ratio"]),
+                  fmt(e["wall"], ".0f")] for e in sorted(entries, key=lambda e: (e["ratio"], e["n"]))]
         finest = {}
         for e in entries:
             if e["ratio"] not in finest or e["dx"] < finest[e["ratio"]]["dx"]:
@@ -431,15 +358,15 @@ def report_height_series(study, cases: dict[str, Case], out_dir: Path) -> Report
         at_start = all(finest[r]["t_peak"] < 0.2 for r in finest)
         matches = (math.isfinite(paper_dev) and paper_dev <= PAPER_PEAK_TOLERANCE and math.isfinite(dev)
                    and dev <= LINEARITY_TOLERANCE and len(finest) == 3)
-        summary_rows.append([sensor, where] + [_fmt(finest[r]["peak"]) if r in finest else "-" for r in (1.0, 2.0, 4.0)]
-                            + [_fmt(100 * paper_dev, ".0f") + "%", _fmt(100 * dev, ".0f") + "%",
+        summary_rows.append([sensor, where] + [fmt(finest[r]["peak"]) if r in finest else "-" for r in (1.0, 2.0, 4.0)]
+                            + [fmt(100 * paper_dev, ".0f") + "%", fmt(100 * dev, ".0f") + "%",
                                "yes" + (" (its peak is the hydrostatic start, t = 0: no impact)" if at_start else "")
                                if matches else "no"])
         if matches:
             verdicts.append((sensor, where, at_start))
         if sensor == "P":
             rep.figures.extend(plot_height_series(entries, slope, PAPER_PEAKS, out_dir))
-    rep.tables.append(_write_csv(out_dir / "height_series.csv", header, rows))
+    rep.tables.append(write_csv(out_dir / "height_series.csv", header, rows))
     impact = [v for v in verdicts if not v[2]]
     if impact:
         verdict = ("Reproduces the paper's 0.4 / 0.8 / 1.6 within 15% and a line within 15%: "
@@ -457,39 +384,7 @@ def report_height_series(study, cases: dict[str, Case], out_dir: Path) -> Report
         f"{SMOOTHING:g} in t sqrt(g/L). The paper's text lost its sensor's height and wall; the series is read at "
         "five sensors: the fixed 0.1 m one of the first round (shown, no check: a fixed height cannot give a peak "
         "linear in H) and four placed by H.\n\n### Which sensor gives the paper's peaks (finest resolution)\n\n"
-        + _md_table(["sensor", "where", "H/L = 1", "H/L = 2", "H/L = 4", "largest deviation from the paper",
+        + md_table(["sensor", "where", "H/L = 1", "H/L = 2", "H/L = 4", "largest deviation from the paper",
                      "from a line through 0", "matches"], summary_rows)
-        + "\n\n" + verdict + "\n\n### Every run and sensor\n\n" + _md_table(header, rows) + "\n")
-    return rep
-
-
-def _wave_report(name: str):
-    def report(study, cases, out_dir):
-        from . import wave_reports  # imports this module's helpers
-
-        return getattr(wave_reports, name)(study, cases, out_dir)
-    report.__name__ = name
-    return report
-
-
-REPORTS = {"probes": report_probes, "impact_pressure": report_impact_pressure,
-           "height_series": report_height_series, "solitary_wave": _wave_report("report_solitary_wave"),
-           "solitary_impact": _wave_report("report_solitary_impact")}
-
-
-def write_report(study, cases: dict[str, Case], out_dir: Path) -> Report:
-    """Make the study's report and write ``report.md`` beside it."""
-    from .study import collect
-
-    out_dir = Path(out_dir)
-    collect(study, cases, out_dir)
-    rep = REPORTS[study.report](study, cases, out_dir)
-    runs_md = []
-    for run, case, run_dir, summary in _runs(study, cases, out_dir):
-        runs_md.append([run.run_id, summary.get("n_fluid", "-"), summary.get("status", "missing"),
-                        summary.get("steps", "-"), _fmt(summary.get("wall_seconds", math.nan), ".0f")])
-    text = (f"# Study {study.name}\n\n{study.description}\n\n## Runs\n\n"
-            + _md_table(["run", "N fluid", "status", "steps", "wall s"], runs_md) + "\n\n" + rep.markdown + "\n"
-            + "Figures: " + ", ".join(p.name for p in rep.figures) + "\n")
-    (out_dir / "report.md").write_text(text)
+        + "\n\n" + verdict + "\n\n### Every run and sensor\n\n" + md_table(header, rows) + "\n")
     return rep

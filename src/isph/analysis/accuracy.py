@@ -20,8 +20,8 @@ from typing import Callable, Sequence
 import numpy as np
 from scipy.stats import qmc
 
-from .analysis import fit_order, mean_abs_error
-from .operators import SCHEMES, Stencil, get_scheme
+from ..operators import SCHEMES, Stencil, get_scheme
+from . import fit_order, mean_abs_error
 
 DEFAULT_N = (400, 1600, 6400, 25600)
 DEFAULT_H_OVER_DX = 1.3

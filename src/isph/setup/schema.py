@@ -1,4 +1,4 @@
-"""The case format as JSON Schema (draft 2020-12), generated from the schema in :mod:`isph.config`.
+"""The case format as JSON Schema (draft 2020-12), generated from the schema in :mod:`isph.setup.config`.
 
 Editors validate and complete case files with it (TOML editors that take JSON Schema, e.g. Taplo
 or Even Better TOML); ``isph schema`` prints it. It checks what each key declares - type, range,

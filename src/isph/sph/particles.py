@@ -7,7 +7,7 @@ normal ``normal`` pointing into the fluid, the wall's acceleration ``a_wall`` an
 index ``wall_id`` of the polyline they belong to. Each dummy particle records
 ``owner``, the wall particle whose pressure it extrapolates (docs/method.md §6.5). ``grad_p``
 holds the last pressure gradient of each fluid particle, ``free_surface`` its last flag and
-``released`` whether the tension release held it at p = 0 in the last step (isph.tension).
+``released`` whether the tension release held it at p = 0 in the last step (isph.solver.tension).
 ``id`` is a particle's stable number, given once when the set is built (0 .. n-1 in storage
 order) and kept through removals and checkpoints: it identifies a particle across snapshots.
 """

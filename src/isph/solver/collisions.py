@@ -27,7 +27,7 @@ from __future__ import annotations
 import numba
 import numpy as np
 
-from .operators.stencil import Stencil
+from ..operators.stencil import Stencil
 
 #: unsigned indices in the pair loops: Numba then skips its negative-index wrap-around test
 U = numba.uint64

@@ -1,5 +1,5 @@
 """Moving walls: rigid translation of a wall's particles (wall and dummy) by a prescribed
-motion law (docs/method.md §6.7; laws in :mod:`isph.motion`).
+motion law (docs/method.md §6.7; laws in :mod:`isph.setup.motion`).
 
 Within the projection step of t_n -> t_{n+1} (docs/method.md §2.5, item 1) a moving wall
 
@@ -23,9 +23,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .config import Case, CaseError
-from .motion import MotionError, motion_law
-from .particles import ParticleSet
+from ..setup.config import Case, CaseError
+from ..setup.motion import MotionError, motion_law
+from ..sph.particles import ParticleSet
 
 
 @dataclass(frozen=True)

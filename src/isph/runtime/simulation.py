@@ -2,7 +2,7 @@
 
 A run writes into its directory: ``case.toml`` (the fully resolved case, rerunnable as is),
 ``probes.csv``, ``snapshots.pvd`` with ``snapshots/*.vtu``, ``summary.json`` (written last) and,
-while it runs, ``checkpoint.npz`` (module :mod:`isph.checkpoint`): on a wall-clock schedule,
+while it runs, ``checkpoint.npz`` (module :mod:`isph.runtime.checkpoint`): on a wall-clock schedule,
 every ``output.checkpoint_steps`` steps, and when the run is interrupted (Ctrl-C, SIGTERM).
 ``run_case(..., resume=True)`` continues from the checkpoint; the probe and snapshot series go on
 without gaps or duplicates and the results are bitwise those of an uninterrupted run with the
@@ -31,19 +31,19 @@ from typing import Callable
 
 import numpy as np
 
+from ..errors import RunInterrupted, RunOutputError, RunWarning, SimulationError  # noqa: F401 (re-exported)
+from ..setup.config import Case, dump_case
+from ..setup.initial_state import build_particles
+from ..solver.pressure import PressureSolveError
+from ..solver.stepping import Model, StageTimer, step
+from ..sph.particles import ParticleSet
 from . import checkpoint
 from .checkpoint import CheckpointError, RunState
-from .config import Case, dump_case
-from .errors import RunInterrupted, RunOutputError, RunWarning, SimulationError  # noqa: F401 (re-exported)
-from .initial_state import build_particles
 from .io import ProbeWriter, SnapshotSeries, write_json, write_vtu
 from .moving_walls import WallMotion
-from .particles import ParticleSet
-from .pressure import PressureSolveError
 from .probes import ProbeSet
 from .progress import Progress
 from .rundir import RunDirectory, data_files, describe_os_error
-from .stepping import Model, StageTimer, step
 
 #: how many particles a failure message names
 _NAMED = 5
@@ -205,9 +205,9 @@ def run_case(case: Case, out_dir: Path, progress: bool = True, resume: bool = Fa
     """Run ``case`` to its end time in ``out_dir`` (from its checkpoint if ``resume``); returns the
     summary. Raises :class:`SimulationError` on a failed check (:class:`RunOutputError` when an
     output cannot be written), :class:`RunInterrupted` when stopped by a signal (after writing a
-    checkpoint) and :class:`~isph.rundir.RunDirectoryError` when ``out_dir`` is in use by another
+    checkpoint) and :class:`~isph.runtime.rundir.RunDirectoryError` when ``out_dir`` is in use by another
     run, holds a run and ``overwrite`` is not set, or holds files no isph run wrote
-    (:mod:`isph.rundir`). ``callback(state, particles, report)`` is called after every step with the
+    (:mod:`isph.runtime.rundir`). ``callback(state, particles, report)`` is called after every step with the
     loop state, the particle set and the step's report (the public API's hook: read, do not modify).
     ``observer`` is called with the loop state after every step (the memory
     benchmark uses it)."""

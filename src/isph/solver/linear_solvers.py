@@ -6,7 +6,7 @@ hierarchy); ``state()`` / ``restore()`` let a checkpoint rebuild that state exac
 resumed run stays bitwise identical.
 
 * ``compiled`` (default): BiCGStab preconditioned by one AMG V-cycle, the whole iteration in
-  one Numba call (:mod:`isph.amg`); the hierarchy (``solver.ppe.amg``) is built by pyamg and
+  one Numba call (:mod:`isph.solver.amg`); the hierarchy (``solver.ppe.amg``) is built by pyamg and
   kept while it stays good.
 * ``scipy``: scipy's BiCGStab or GMRES (``solver.ppe.solver``) with pyamg's own V-cycle as
   preconditioner (or none), the reference implementation.
@@ -168,7 +168,7 @@ class _AMGSolver(LinearSolver):
 
 
 class CompiledAMGSolver(_AMGSolver):
-    """BiCGStab + V-cycle compiled in one Numba call (:mod:`isph.amg`)."""
+    """BiCGStab + V-cycle compiled in one Numba call (:mod:`isph.solver.amg`)."""
 
     name = "compiled"
 

@@ -5,8 +5,8 @@
        (by default (14) is evaluated on the r* neighbour list too, so one search serves the step;
        ``solver.viscous_positions = "current"`` searches at r_n first, as the paper orders it)
     3. free-surface flags (p = 0 there)
-    4. PPE (11) with the Laplacian (15), wall rows (16); solve for p_{n+1} (isph.linear_solvers),
-       and release fluid next to the surface from tension (isph.tension)
+    4. PPE (11) with the Laplacian (15), wall rows (16); solve for p_{n+1} (isph.solver.linear_solvers),
+       and release fluid next to the surface from tension (isph.solver.tension)
     5. grad p_{n+1} with the selected scheme - the only place the scheme enters
     6. u_{n+1} = u* - dt/rho0 grad p_{n+1} (collision rule on surface pairs);
        r_{n+1} = r_n + (u_n + u_{n+1}) dt / 2                                                   (6)-(8)
@@ -23,12 +23,12 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from ..operators import GradientScheme, Stencil, get_scheme
+from ..operators.sums import consistent_divergence, divergence, kernel_sum, viscous_acceleration
+from ..sph.kernels import Kernel, get_kernel
+from ..sph.particles import ParticleSet
 from .collisions import collide
 from .free_surface import make_detector, near_surface, reference_number_density, surface_pressure
-from .kernels import Kernel, get_kernel
-from .operators import GradientScheme, Stencil, get_scheme
-from .operators.sums import consistent_divergence, divergence, kernel_sum, viscous_acceleration
-from .particles import ParticleSet
 from .pressure import PressureSolver, SolveReport
 from .shifting import shift_particles
 from .tension import TensionRelease
@@ -163,9 +163,9 @@ class StepReport:
     max_speed_body: float = 0.0  # largest speed of the fluid that is not spray (SPRAY_NEIGHBOURS)
     behind_walls: np.ndarray | None = None  # (n_fluid,) fluid that came round a wall's end onto it
     # the safety nets of the step: how often each acted
-    n_released: int = 0  # fluid held at p = 0 by the tension release (isph.tension)
-    n_collided: int = 0  # fluid whose approach to a close neighbour was damped (isph.collisions)
-    shift_max: float = 0.0  # largest particle shift, in dx (isph.shifting; 0 without shifting)
+    n_released: int = 0  # fluid held at p = 0 by the tension release (isph.solver.tension)
+    n_collided: int = 0  # fluid whose approach to a close neighbour was damped (isph.solver.collisions)
+    shift_max: float = 0.0  # largest particle shift, in dx (isph.solver.shifting; 0 without shifting)
     shift_mean: float = 0.0  # mean particle shift, in dx
 
 
@@ -230,7 +230,7 @@ def step(ps: ParticleSet, model: Model, dt: float, timer: StageTimer, tau: float
         wall_force[nf:] = model.rho0 * (model.gravity[None, :] - ps.a_wall[ps.wall])
         A, b, degenerate = model.pressure.assemble(st_p, ps.kind, ps.owner, dirichlet, p_dirichlet, source,
                                                    ps.normal, wall_rhs, offset, nu_, truncated, wall_force)
-        # fluid next to the surface that may be released from tension (isph.tension)
+        # fluid next to the surface that may be released from tension (isph.solver.tension)
         candidates = truncated & ~dirichlet[:nf]
         diag = 1.0 / (model.h * model.h)
         released = model.tension.start(A, b, candidates, ps.released, diag)
@@ -243,7 +243,7 @@ def step(ps: ParticleSet, model: Model, dt: float, timer: StageTimer, tau: float
     with timer("ppe_solve"):
         model.pressure.new_step()
         p_unk, report = solve(A, b, ps.p[:nu_])
-        # no tension next to the surface: the passes of the tension release (isph.tension)
+        # no tension next to the surface: the passes of the tension release (isph.solver.tension)
         p_unk, released, more, more_its, last = model.tension.apply(A, b, p_unk, candidates, released, diag, solve)
     n_solves, n_iterations = 1 + more, report.iterations + more_its
     report = last or report

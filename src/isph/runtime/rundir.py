@@ -24,7 +24,7 @@ import json
 import os
 from pathlib import Path
 
-from . import __version__
+from .._version import __version__
 
 LOCK_NAME = ".isph.lock"
 MANIFEST_NAME = "isph-run.json"

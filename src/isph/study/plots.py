@@ -28,7 +28,7 @@ class _Figures:
 
 plt = _Figures()
 
-from .accuracy import LAYOUTS, REGIONS, AccuracyRecord, slopes  # noqa: E402
+from ..analysis.accuracy import LAYOUTS, REGIONS, AccuracyRecord, slopes  # noqa: E402
 
 _STYLE = {
     "sph": dict(color="tab:gray", marker="x"),
@@ -86,7 +86,7 @@ def plot_run(run_dir: Path, max_snapshots: int = 6) -> list[Path]:
     import meshio
     import numpy as np
 
-    from .io import read_probes, read_pvd
+    from ..runtime.io import read_probes, read_pvd
 
     run_dir = Path(run_dir)
     out = run_dir / "plots"
@@ -108,7 +108,7 @@ def plot_run(run_dir: Path, max_snapshots: int = 6) -> list[Path]:
         plt.close(fig)
         written.append(path)
     if ("front" in header or "column" in header) and (run_dir / "case.toml").exists():
-        from .config import load_case_file
+        from ..setup.config import load_case_file
 
         written.append(plot_martin_moyce([(run_dir.name, load_case_file(run_dir / "case.toml"), header, data)],
                                          out / "martin_moyce.png"))
@@ -144,8 +144,8 @@ def plot_run(run_dir: Path, max_snapshots: int = 6) -> list[Path]:
 
 
 def probe_units(run_dir: Path) -> dict[str, str]:
-    """Probe name -> unit of a run's probes.csv columns (:func:`isph.io.describe_probes`)."""
-    from .io import describe_probes
+    """Probe name -> unit of a run's probes.csv columns (:func:`isph.runtime.io.describe_probes`)."""
+    from ..runtime.io import describe_probes
 
     return {name: c.get("unit", "") for name, c in describe_probes(run_dir).items()}
 
@@ -162,8 +162,8 @@ def plot_martin_moyce(runs, path: Path) -> Path:
     """
     import numpy as np
 
-    from .reference import martin_moyce_column, martin_moyce_front
-    from .validation import column_geometry
+    from ..analysis.reference import martin_moyce_column, martin_moyce_front
+    from ..analysis.validation import column_geometry
 
     fig, (a, b) = plt.subplots(1, 2, figsize=(11, 4.3))
     T, Z = martin_moyce_front()
@@ -225,9 +225,9 @@ def plot_impact_histories(histories, ref: dict, path: Path) -> Path:
     one curve per resolution, over Buchner's curve. ``histories``: (metrics, t*, p*) per run."""
     import numpy as np
 
-    from .analysis.signals import smooth
-    from .reference import buchner_pressure
-    from .study_reports import SMOOTHING
+    from ..analysis.reference import buchner_pressure
+    from ..analysis.signals import smooth
+    from .tools import SMOOTHING
 
     schemes = list(dict.fromkeys(m.scheme for m, _, _ in histories))
     fig, axes = plt.subplots(len(schemes), 1, figsize=(9, 2.9 * len(schemes)), sharex=True, squeeze=False)
@@ -283,7 +283,7 @@ def plot_zhou_2d_errors(per_run, slopes: dict, path: Path) -> Path:
 def plot_zhou_2d_histories(runs: dict, refs: dict, path: Path) -> Path:
     """p* against t* at the four sensors P1-P4: the converged 2-D references and each scheme's
     finest run (``runs``: scheme -> (scheme, dx, {sensor: (t*, p*)}))."""
-    from .analysis.signals import smooth
+    from ..analysis.signals import smooth
 
     sensors = ("P1", "P2", "P3", "P4")
     fig, axes = plt.subplots(2, 2, figsize=(12, 7), sharex=True)
@@ -314,7 +314,7 @@ def plot_snapshot_panels(run_dir: Path, times, time_unit: float, pressure_unit: 
     coloured by p / pressure_unit on one scale; a time the run did not reach is marked so."""
     import meshio
 
-    from .io import read_pvd
+    from ..runtime.io import read_pvd
 
     frames = read_pvd(run_dir)
     cols = 2
@@ -352,8 +352,8 @@ def plot_height_series(entries, slope: float, paper_peaks: dict, out_dir: Path) 
     peak pressure against H/L with the paper's values and a line through the origin."""
     import numpy as np
 
-    from .analysis.signals import smooth
-    from .study_reports import SMOOTHING
+    from ..analysis.signals import smooth
+    from .tools import SMOOTHING
 
     ratios = sorted({e["ratio"] for e in entries})
     fig, axes = plt.subplots(len(ratios), 1, figsize=(8, 2.8 * len(ratios)), squeeze=False)

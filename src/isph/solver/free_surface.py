@@ -20,10 +20,10 @@ from dataclasses import dataclass
 import numba
 import numpy as np
 
-from .geometry import fill_rectangle
-from .kernels import Kernel
-from .operators.stencil import Stencil
-from .operators.sums import surface_indicators
+from ..operators.stencil import Stencil
+from ..operators.sums import surface_indicators
+from ..sph.geometry import fill_rectangle
+from ..sph.kernels import Kernel
 
 #: unsigned indices in the pair loops: Numba then skips its negative-index wrap-around test
 U = numba.uint64

@@ -25,7 +25,7 @@ from pathlib import Path
 import numpy as np
 import scipy.sparse as sp
 
-from .particles import ParticleSet
+from ..sph.particles import ParticleSet
 
 FORMAT_VERSION = 3  # 2: the tension release's carried set (ps.released); 3: stable particle ids (ps.id)
 FILE_NAME = "checkpoint.npz"

@@ -14,7 +14,7 @@ from xml.sax.saxutils import quoteattr
 
 import numpy as np
 
-from .particles import ParticleSet
+from ..sph.particles import ParticleSet
 
 #: point arrays of every snapshot: name -> (meaning, unit); docs/outputs.md lists them
 SNAPSHOT_FIELDS = {
@@ -86,7 +86,7 @@ class SnapshotSeries:
 
     ``entries`` continues a series (a resumed run): frames the run recorded but that are not among
     them - written after the checkpoint - are deleted and the collection rewritten. ``recorder``
-    (a :class:`~isph.rundir.RunDirectory`) lists every frame in the run's manifest before it is
+    (a :class:`~isph.runtime.rundir.RunDirectory`) lists every frame in the run's manifest before it is
     written; only recorded frames are ever deleted. A frame is written to a temporary file and
     renamed, so a full disk or a kill never leaves a torn .vtu under its final name.
     """
@@ -212,7 +212,7 @@ COLUMNS_NAME = "probes.json"
 def probe_columns(case) -> dict:
     """The description of probes.csv: for each column its name, kind, unit, definition, the keys
     that place the probe (position, abscissa, wall) and all its settings."""
-    from .config import case_to_dict
+    from ..setup.config import case_to_dict
 
     columns = [{"name": "t", "kind": "time", "unit": "s", "definition": "simulated time of the sample"}]
     for probe in case.probes:
@@ -225,7 +225,7 @@ def probe_columns(case) -> dict:
 
 def _write_columns(path: Path, names: Sequence[str], case) -> None:
     if case is None and path.with_name("case.toml").is_file():
-        from .config import CaseError, load_case_file
+        from ..setup.config import CaseError, load_case_file
 
         try:
             case = load_case_file(path.with_name("case.toml"))
@@ -251,7 +251,7 @@ def describe_probes(run_dir: Path) -> dict[str, dict]:
     columns = read_probe_columns(run_dir)
     case_toml = Path(run_dir) / "case.toml"
     if not columns and case_toml.is_file():
-        from .config import CaseError, load_case_file
+        from ..setup.config import CaseError, load_case_file
 
         try:
             columns = {c["name"]: c for c in probe_columns(load_case_file(case_toml))["columns"]}
@@ -287,7 +287,7 @@ def read_pvd(run_dir: Path) -> list[tuple[float, Path]]:
     import warnings
     import xml.etree.ElementTree as ET
 
-    from .errors import RunWarning
+    from ..errors import RunWarning
 
     pvd = Path(run_dir) / "snapshots.pvd"
     frames = [(float(d.get("timestep")), pvd.parent / d.get("file")) for d in ET.parse(pvd).getroot().iter("DataSet")]

@@ -26,9 +26,9 @@ import math
 
 import numpy as np
 
-from .config import Case, Probe
-from .geometry import nearest_segment, segment_normals
-from .particles import ParticleSet
+from ..setup.config import Case, Probe
+from ..sph.geometry import nearest_segment, segment_normals
+from ..sph.particles import ParticleSet
 
 #: a gap above which the fluid in a gauge window is no longer the column standing on the bed (dx)
 GAUGE_GAP = 2.0
