@@ -433,7 +433,7 @@ def _cmd_plot(args) -> int:
 
 
 def _add_validate(sub) -> None:
-    from .analysis.validation import VALIDATED
+    from .analysis.validation import PAPER_RULES, PAPER_RULES_DIR, VALIDATED
     from .operators import SCHEMES
 
     p = sub.add_parser(
@@ -452,6 +452,12 @@ def _add_validate(sub) -> None:
     p.add_argument("--overwrite", action="store_true",
                    help="replace a run already in DIR (deletes only the files that run wrote)")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.add_argument("--paper-rules", action="store_true",
+                   help=f"also run the case with the paper's boundary rules ({', '.join(PAPER_RULES)}: Neumann wall "
+                        f"rows, p = 0 on the surface, no shifting) into DIR/{PAPER_RULES_DIR} and print its checks "
+                        "as a second column beside the default's ('failed at t = ...' where that run became "
+                        "unstable); the exit status is the default run's. With --check-only, the run already in "
+                        f"DIR/{PAPER_RULES_DIR}")
     p.set_defaults(func=_cmd_validate)
 
 
@@ -498,8 +504,58 @@ def _cmd_validate(args) -> int:
     passed = all(c.passed for c in checks if not c.informative)
     print(f"isph validate {args.case} ({case.solver.scheme}): {'passed' if passed else 'FAILED'}")
     print(format_checks(checks))
+    if args.paper_rules:
+        _validate_paper_rules(args, overrides, checks)
     print(f"details in {args.out / 'validation.json'}, figures in {args.out / 'plots'}")
     return status or (0 if passed else 1)
+
+
+def _validate_paper_rules(args, overrides: list[str], checks) -> None:
+    """`isph validate --paper-rules`: the same case with the paper's boundary rules in DIR/paper_rules, its
+    checks beside the default's (printed and in DIR/validation.json); a run that failed shows when."""
+    import json
+
+    from .analysis.validation import (
+        PAPER_RULES,
+        PAPER_RULES_DIR,
+        format_paper_rules,
+        paper_rules_comparison,
+        run_status,
+        validate_run,
+    )
+    from .runtime.rundir import record_output
+    from .runtime.simulation import SimulationError, run_case
+    from .setup.cases import load_case
+    from .setup.config import load_case_file
+
+    paper_dir = args.out / PAPER_RULES_DIR
+    if args.check_only:
+        if not (paper_dir / "case.toml").exists():
+            raise UserError(f"{paper_dir} holds no run (no case.toml); run with --paper-rules without --check-only "
+                            "first")
+        paper_case = load_case_file(paper_dir / "case.toml")
+    else:
+        paper_case = load_case(args.case, overrides + list(PAPER_RULES))
+        try:
+            run_case(paper_case, paper_dir, progress=not args.quiet, overwrite=args.overwrite)
+        except SimulationError as exc:
+            print(f"isph validate: the paper-rules run stopped: {exc}", file=sys.stderr)
+        except RunDirectoryError as exc:
+            raise UserError(str(exc)) from None
+    summary_path = paper_dir / "summary.json"
+    summary = json.loads(summary_path.read_text()) if summary_path.is_file() else None
+    paper_checks = None
+    if run_status(summary) is None:
+        record_output(paper_dir, "validation.json")
+        paper_checks = validate_run(args.case, paper_case, paper_dir)
+    comparison = paper_rules_comparison(checks, paper_checks, summary)
+    report = args.out / "validation.json"
+    payload = json.loads(report.read_text())
+    payload["paper_rules"] = comparison
+    report.write_text(json.dumps(payload, indent=2, default=float))
+    print(f"beside the default, the paper's boundary rules ({', '.join(PAPER_RULES)}; {paper_dir}): "
+          + ("completed" if comparison["status"] == "completed" else comparison["status"]))
+    print(format_paper_rules(comparison))
 
 
 def _cmd_cases(args) -> int:

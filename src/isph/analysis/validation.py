@@ -12,6 +12,10 @@
 
 Each check compares the files a run wrote (probes.csv, the last snapshot, case.toml), so a run
 directory can be validated again without rerunning (``isph validate --check-only``).
+
+Beside the default, a run with the paper's boundary rules (:data:`PAPER_RULES`: Neumann wall rows
+eq. (16), p = 0 on surface particles, no shifting; docs/method.md §14) shows what each departure buys
+(``isph validate --paper-rules``; a run that became unstable is reported as failed at its time).
 """
 
 from __future__ import annotations
@@ -36,6 +40,13 @@ COLUMN_TOLERANCE = 0.05
 STILL_PRESSURE_TOLERANCE = 0.02
 STILL_SPEED_FACTOR = 1e-3
 VALIDATED = ("still_tank", "dam_break")
+#: the paper's boundary rules as case overrides (docs/method.md §14: the wall rows of eq. (16), §6.2; p = 0 on
+#: surface particles, §5.5; no shifting, §9.1). The other departures (collisions, tension release, the wall guard,
+#: the corrected Laplacian, ...) are safety nets or operator choices and stay at their defaults.
+PAPER_RULES = ("solver.walls.pressure=neumann", "solver.free_surface.pressure=zero", "solver.shifting.enabled=false")
+PAPER_RULE_KEYS = tuple(rule.split("=", 1)[0] for rule in PAPER_RULES)
+#: the sub-directory of an ``isph validate --paper-rules`` run directory that holds the paper-rules run
+PAPER_RULES_DIR = "paper_rules"
 
 
 @dataclass
@@ -226,6 +237,55 @@ def validate_run(case_name: str, case: Case, run_dir: Path) -> list[Check]:
         payload["comparison"] = dam_break_comparison(case, Path(run_dir))
     (Path(run_dir) / "validation.json").write_text(json.dumps(payload, indent=2, default=float))
     return checks
+
+
+def run_status(summary: dict | None) -> str | None:
+    """None for a run that completed; else what became of it: 'failed at t = 0.283 s' (the last good time,
+    from its summary.json), 'not finished' or 'not run'."""
+    if not summary:
+        return "not run"
+    status = summary.get("status")
+    if status == "completed":
+        return None
+    if status == "failed":
+        return f"failed at t = {float(summary.get('t_end', math.nan)):.3g} s"
+    return "not finished"
+
+
+def _check_key(c: Check) -> str:
+    """A check's name up to its first parenthesis (which may hold a value of the run, e.g. a fitted offset)."""
+    return c.name.split(" (")[0]
+
+
+def paper_rules_comparison(checks: list[Check], paper_checks: list[Check] | None, paper_summary: dict | None) -> dict:
+    """The default checks and those of the paper-rules run, check by check (validation.json's ``paper_rules``);
+    a paper-rules run that did not complete has its status instead of values."""
+    status = run_status(paper_summary)
+    by_name = {_check_key(c): c for c in paper_checks or []} if status is None else {}
+    rows = []
+    for c in checks:
+        p = by_name.get(_check_key(c))
+        rows.append({"check": c.name, "limit": c.limit, "informative": c.informative, "default": c.value,
+                     "default_passed": c.passed, "paper_rules": status or (p.value if p else math.nan),
+                     "paper_rules_passed": None if status or p is None else p.passed,
+                     "paper_rules_detail": p.detail if p else ""})
+    return {"rules": list(PAPER_RULES), "status": status or "completed", "checks": rows}
+
+
+def format_paper_rules(comparison: dict) -> str:
+    """The checks with the paper-rules run as a second column ('failed at t = ...' when it did not complete)."""
+    def cell(value, passed, informative):
+        if isinstance(value, str):
+            return value
+        mark = "info" if informative else ("pass" if passed else "FAIL") if passed is not None else "-"
+        return f"{value:.4g} {mark}"
+
+    rows = [(r["check"], f"{r['limit']:.4g}", cell(r["default"], r["default_passed"], r["informative"]),
+             cell(r["paper_rules"], r["paper_rules_passed"], r["informative"])) for r in comparison["checks"]]
+    widths = [max(len(x[i]) for x in rows + [("check", "limit", "default", "paper rules")]) for i in range(4)]
+    lines = ["  " + "  ".join(h.ljust(w) for h, w in zip(("check", "limit", "default", "paper rules"), widths))]
+    lines += ["  " + "  ".join(v.ljust(w) for v, w in zip(r, widths)) for r in rows]
+    return "\n".join(line.rstrip() for line in lines)
 
 
 def format_checks(checks: list[Check]) -> str:

@@ -13,6 +13,9 @@ single-step spikes). The *rise* is the first time the smoothed p* reaches half t
 plateau mean; the *plateau* is the mean p* over 3 <= t* <= 5; the *error* is the relative L2
 difference sqrt(sum (p*_sim - p*_exp)^2 / sum p*_exp^2) over the digitised points with
 2 <= t* <= 7 (the impact window), the simulated series interpolated at their times.
+
+Runs with the paper's boundary rules (isph.study.tools.paper_partners) are left out of the tables,
+fits and checks and shown as a second column beside their default run.
 """
 
 from __future__ import annotations
@@ -30,10 +33,16 @@ from .tools import (
     Report,
     ReportCheck,
     checks_markdown,
+    default_runs,
     finished_runs,
     fmt,
     md_table,
     normalised_series,
+    paper_cells,
+    paper_columns,
+    paper_partners,
+    paper_status,
+    partner_of,
     pressure_units,
     probe_series,
     write_csv,
@@ -229,6 +238,70 @@ def report_zhou_2d(runs: list, cases: dict[str, Case], out_dir: Path, rep: Repor
                     err_rows) + ("\n\n" + verdict if verdict else "") + "\n")
 
 
+def report_zhou_paper_rules(study, cases: dict[str, Case], out_dir: Path, ref: dict, rep: Report) -> str:
+    """The paper's boundary rules beside the default (isph.study.tools): every default run that has a
+    paper-rules run, at P1-P4 against De Courcy and at P against the measurement, each value of the default
+    followed by the paper-rules one ('failed at t = ...' where that run did not complete)."""
+    from ..analysis.reference import zhou_2d_reference
+    from ..analysis.validation import column_geometry
+    from ..analysis.zhou import SENSORS, reference_metrics, sensor_metrics
+
+    partners = paper_partners(study, cases, out_dir)
+    if not partners:
+        return ""
+    refs = {s: zhou_2d_reference("decourcy", s) for s in SENSORS}
+    dc = {s: reference_metrics(*refs[s], s) for s in SENSORS}
+
+    def at_sensors(case, run_dir):
+        got = {s: normalised_series(case, run_dir, s, "height") for s in SENSORS}
+        if any(v is None for v in got.values()):
+            return None
+        out = []
+        for s in SENSORS:
+            m = sensor_metrics(*got[s], *refs[s], s)
+            out.append([fmt(m.mean_35), fmt(100 * (m.mean_35 / dc[s].mean_35 - 1), "+.1f") + "%", fmt(m.mean_46),
+                        fmt(100 * (m.mean_46 / dc[s].mean_46 - 1), "+.1f") + "%", fmt(m.rise, ".2f"),
+                        fmt(m.error)])
+        return out
+
+    def at_p(run_id, case, run_dir, summary):
+        series = normalised_series(case, run_dir, "P", "height")
+        if series is None:
+            return None
+        m = impact_metrics(run_id, case, *series, summary, ref)
+        return [fmt(m.rise, ".2f"), fmt(m.plateau), fmt(100 * (m.plateau / ref["plateau"] - 1), "+.1f") + "%",
+                fmt(m.error), fmt(m.peak, ".2f")]
+
+    rows_2d, rows_p = [], []
+    for run, case, run_dir, summary in default_runs(study, cases, out_dir):
+        entry = partner_of(run, partners)
+        if entry is None:
+            continue
+        status = paper_status(entry)
+        label = [run.run_id, case.solver.scheme, f"{column_geometry(case)[2] / case.resolution.dx:.0f}"]
+        mine = at_sensors(case, run_dir)
+        theirs = at_sensors(entry[1], entry[2]) if status is None else None
+        if mine is not None:
+            for k, s in enumerate(SENSORS):
+                rows_2d.append(label + [s] + paper_cells(mine[k], theirs[k] if theirs else None, status))
+        mine_p = at_p(run.run_id, case, run_dir, summary)
+        if mine_p is not None:
+            theirs_p = at_p(entry[0].run_id, entry[1], entry[2], entry[3]) if status is None else None
+            rows_p.append(label + paper_cells(mine_p, theirs_p, status))
+    if not rows_2d and not rows_p:
+        return ""
+    h2d = ["run", "scheme", "H/dx", "sensor"] + paper_columns(["mean 3-5", "vs De Courcy", "mean 4-6", "vs De Courcy",
+                                                               "rise t*", "L2 vs De Courcy"])
+    hp = ["run", "scheme", "H/dx"] + paper_columns(["rise t*", "plateau p*", "plateau vs data", "error E", "peak p*"])
+    rep.tables.append(write_csv(Path(out_dir) / "zhou_paper_rules_2d.csv", h2d, rows_2d))
+    rep.tables.append(write_csv(Path(out_dir) / "zhou_paper_rules_tank.csv", hp, rows_p))
+    return ("## The paper's boundary rules beside the default\n\nThe same run with the paper's boundary rules "
+            "(Neumann wall rows, p = 0 on surface particles, no shifting); each default value is followed by the "
+            "paper-rules one, or by 'failed at t = ...' where that run did not complete.\n\n"
+            "### At P1-P4 against De Courcy\n\n" + md_table(h2d, rows_2d)
+            + "\n\n### At P against Buchner's measurement\n\n" + md_table(hp, rows_p) + "\n\n")
+
+
 def report_impact_pressure(study, cases: dict[str, Case], out_dir: Path) -> Report:
     """Paper Figs. 7-9 for the Zhou et al. (1999) dam break."""
     from ..analysis import fit_order
@@ -238,7 +311,7 @@ def report_impact_pressure(study, cases: dict[str, Case], out_dir: Path) -> Repo
     rep = Report()
     ref = zhou_reference()
     metrics, histories, low = [], [], []
-    for run, case, run_dir, summary in finished_runs(study, cases, out_dir):
+    for run, case, run_dir, summary in default_runs(study, cases, out_dir):
         series = normalised_series(case, run_dir, "P", "height")
         if series is None:
             continue
@@ -278,8 +351,9 @@ def report_impact_pressure(study, cases: dict[str, Case], out_dir: Path) -> Repo
     low_md = ("\n\n### The shifted probe some codes use (P_low: the same 0.09 m sensor 0.045 m lower, centre 0.115 m; "
               "not the experiment's position), against the same measurement\n\n"
               + md_table(header[:9], low_rows)) if low_rows else ""
-    markdown_2d = report_zhou_2d(list(finished_runs(study, cases, out_dir)), cases, out_dir, rep)
-    rep.markdown = markdown_2d + "\n" + (
+    markdown_2d = report_zhou_2d(default_runs(study, cases, out_dir), cases, out_dir, rep)
+    markdown_paper = report_zhou_paper_rules(study, cases, out_dir, ref, rep)
+    rep.markdown = markdown_2d + "\n" + markdown_paper + (
         f"## Against the tank: Buchner's measurement at the experiment's sensor (probe P)\n\nA measurement, "
         f"not a 2-D solution: every converged 2-D code reads about 40% below it at this sensor (above). "
         f"Data: Buchner (2002) P1, digitised; plateau mean "
@@ -303,22 +377,50 @@ HEIGHT_SENSORS = {"P": "right wall, 0.1 m (fixed)", "R20": "right wall, 0.2 H", 
 PAPER_PEAK_TOLERANCE = 0.15
 
 
-def _height_entries(study, cases, out_dir, sensor):
+def _height_entry(run, case, run_dir, summary, sensor):
     from ..analysis.validation import column_geometry
 
-    entries = []
-    for run, case, run_dir, summary in finished_runs(study, cases, out_dir):
-        series = normalised_series(case, run_dir, sensor, "width")
-        if series is None:
+    series = normalised_series(case, run_dir, sensor, "width")
+    if series is None:
+        return None
+    _, L, H = column_geometry(case)
+    ts, ps = series
+    tg, pg = smooth(ts, ps, SMOOTHING)
+    return dict(run=run.run_id, sensor=sensor, ratio=round(H / L, 6), dx=case.resolution.dx,
+                n=int(summary.get("n_fluid", 0)), t=ts, p=ps, peak=float(pg.max()),
+                t_peak=float(tg[int(np.argmax(pg))]), wall=float(summary.get("wall_seconds", math.nan)))
+
+
+def _height_entries(study, cases, out_dir, sensor):
+    entries = [_height_entry(*r, sensor) for r in default_runs(study, cases, out_dir)]
+    return [e for e in entries if e is not None]
+
+
+def _height_paper_rules(study, cases, out_dir, rep: Report) -> str:
+    """Each sensor's peak and its time beside the paper-rules run of the same H/L and dx."""
+    partners = paper_partners(study, cases, out_dir)
+    rows = []
+    for run, case, run_dir, summary in default_runs(study, cases, out_dir):
+        entry = partner_of(run, partners)
+        if entry is None:
             continue
-        _, L, H = column_geometry(case)
-        ts, ps = series
-        tg, pg = smooth(ts, ps, SMOOTHING)
-        entries.append(dict(run=run.run_id, sensor=sensor, ratio=round(H / L, 6), dx=case.resolution.dx,
-                            n=int(summary.get("n_fluid", 0)), t=ts, p=ps, peak=float(pg.max()),
-                            t_peak=float(tg[int(np.argmax(pg))]),
-                            wall=float(summary.get("wall_seconds", math.nan))))
-    return entries
+        status = paper_status(entry)
+        for sensor in HEIGHT_SENSORS:
+            mine = _height_entry(run, case, run_dir, summary, sensor)
+            if mine is None:
+                continue
+            theirs = _height_entry(*entry, sensor) if status is None else None
+            rows.append([run.run_id, sensor, f"{mine['ratio']:g}", f"{mine['dx']:.4g}", mine["n"]] + paper_cells(
+                [fmt(mine["peak"]), fmt(mine["t_peak"], ".2f")],
+                [fmt(theirs["peak"]), fmt(theirs["t_peak"], ".2f")] if theirs else None, status)
+                + [fmt(PAPER_PEAKS.get(mine["ratio"]), ".1f")])
+    if not rows:
+        return ""
+    header = ["run", "sensor", "H/L", "dx (m)", "N"] + paper_columns(["peak p/(rho g L)", "at t sqrt(g/L)"]) + ["paper"]
+    rep.tables.append(write_csv(Path(out_dir) / "height_series_paper_rules.csv", header, rows))
+    return ("### The paper's boundary rules beside the default\n\nThe same run with Neumann wall rows, p = 0 on "
+            "surface particles and no shifting ('failed at t = ...' where it did not complete).\n\n"
+            + md_table(header, rows) + "\n")
 
 
 def _linearity(finest: dict) -> tuple[float, float]:
@@ -386,5 +488,6 @@ def report_height_series(study, cases: dict[str, Case], out_dir: Path) -> Report
         "linear in H) and four placed by H.\n\n### Which sensor gives the paper's peaks (finest resolution)\n\n"
         + md_table(["sensor", "where", "H/L = 1", "H/L = 2", "H/L = 4", "largest deviation from the paper",
                      "from a line through 0", "matches"], summary_rows)
-        + "\n\n" + verdict + "\n\n### Every run and sensor\n\n" + md_table(header, rows) + "\n")
+        + "\n\n" + verdict + "\n\n### Every run and sensor\n\n" + md_table(header, rows) + "\n\n"
+        + _height_paper_rules(study, cases, out_dir, rep))
     return rep

@@ -2,6 +2,12 @@
 
 Public helpers of :mod:`isph.study.reports`, :mod:`isph.study.dam_break_reports` and
 :mod:`isph.study.wave_reports` (and of a user's own report); imports no other report module.
+
+The paper's rules beside the default: a grid whose ``set`` holds all of
+:data:`isph.analysis.validation.PAPER_RULES` (``label = "paper_rules"`` in the built-in studies) is
+paired with the default run of the same case, scheme, dx and other overrides (:func:`paper_partners`);
+the reports leave it out of their own tables and fits and show it as a second column
+(:func:`paper_columns`, :func:`paper_cells`), or "failed at t = ..." where it did not complete.
 """
 
 from __future__ import annotations
@@ -15,7 +21,7 @@ from typing import Any
 
 import numpy as np
 
-from ..analysis.validation import column_geometry
+from ..analysis.validation import PAPER_RULE_KEYS, PAPER_RULES, column_geometry, run_status
 from ..runtime.io import read_probes
 from ..setup.config import Case
 
@@ -133,3 +139,70 @@ def collect(study, cases: dict[str, Case], out_dir: Path) -> tuple[Path, Path]:
                     sw.writerow([run.run_id, case.name, case.solver.scheme, f"{case.resolution.dx:g}",
                                  f"{row[0]:.9g}", name, f"{value:.9g}"])
     return runs_csv, series_csv
+
+
+# ------------------------------------------------------------------------------------------ the paper's rules
+
+#: overrides in which a paper-rules run may differ from its default run beside the rules (a shorter run)
+PAIRING_IGNORES = ("time.t_end",)
+
+
+def _override_key(override: str) -> str:
+    return override.split("=", 1)[0].strip()
+
+
+def is_paper_rules(run) -> bool:
+    """The run (a RunSpec) sets every one of the paper's boundary rules."""
+    return all(rule in run.overrides for rule in PAPER_RULES)
+
+
+def paper_pair_key(run) -> tuple:
+    """What a default run and its paper-rules run share: case, scheme, dx and the overrides other than the
+    rules and :data:`PAIRING_IGNORES`."""
+    others = frozenset(o for o in run.overrides if _override_key(o) not in PAPER_RULE_KEYS + PAIRING_IGNORES)
+    return run.case, run.scheme, run.dx, others
+
+
+def default_runs(study, cases, out_dir):
+    """:func:`finished_runs` without the paper-rules runs: what the report's own tables and fits use."""
+    return [r for r in finished_runs(study, cases, out_dir) if not is_paper_rules(r[0])]
+
+
+def paper_partners(study, cases, out_dir) -> dict:
+    """{pair key of a default run: (run spec, case, run dir, summary or None)} of every paper-rules run of
+    the study, finished or not (a run not yet made has no summary). Only runs whose own overrides leave the
+    rules alone are paired (a grid that sets one rule is a variant, not the default)."""
+    out = {}
+    for run in study.runs:
+        if not is_paper_rules(run):
+            continue
+        run_dir = Path(out_dir) / "runs" / run.run_id
+        summary = json.loads((run_dir / "summary.json").read_text()) if (run_dir / "summary.json").is_file() else None
+        out[paper_pair_key(run)] = (run, cases[run.run_id], run_dir, summary)
+    return out
+
+
+def partner_of(run, partners: dict):
+    """The paper-rules entry paired with the default run ``run`` (a RunSpec), or None (no such run, or ``run``
+    itself sets one of the rules)."""
+    if any(_override_key(o) in PAPER_RULE_KEYS for o in run.overrides):
+        return None
+    return partners.get(paper_pair_key(run))
+
+
+def paper_status(entry) -> str | None:
+    """None if the paper-rules run completed; else 'failed at t = ... s', 'not finished' or 'not run'."""
+    return run_status(entry[3] if entry is not None else None)
+
+
+def paper_columns(names: list[str]) -> list[str]:
+    """Each metric's header followed by its paper-rules header."""
+    return [h for n in names for h in (n, f"{n}, paper rules")]
+
+
+def paper_cells(default: list[str], paper: list[str] | None, status: str | None) -> list[str]:
+    """Each default value followed by the paper-rules one; every paper-rules cell is ``status`` (e.g.
+    'failed at t = 0.283 s') when that run did not complete - a number from an unstable run is not shown."""
+    if status is not None or paper is None:
+        paper = [status or "not run"] * len(default)
+    return [c for pair in zip(default, paper) for c in pair]

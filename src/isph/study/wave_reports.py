@@ -8,7 +8,8 @@
   wall angle (Figs. 13-16), the run-up snapshot at t = 6 s (Fig. 17), the maximum run-up and
   the peak pressures; checks that the 120-degree wall reflects a lower wave at Set2.
 
-Measures are defined in :mod:`isph.analysis.solitary`.
+Measures are defined in :mod:`isph.analysis.solitary`. Runs with the paper's boundary rules
+(isph.study.tools.paper_partners) are shown as a second column beside their default run only.
 """
 
 from __future__ import annotations
@@ -25,7 +26,21 @@ from .plots import (
     _save,  # noqa: E402
     plt,  # noqa: E402 (figures without pyplot: the user's backend is left alone)
 )
-from .tools import Report, ReportCheck, checks_markdown, finished_runs, fmt, md_table, probe_series, write_csv
+from .tools import (
+    Report,
+    ReportCheck,
+    checks_markdown,
+    default_runs,
+    fmt,
+    md_table,
+    paper_cells,
+    paper_columns,
+    paper_partners,
+    paper_status,
+    partner_of,
+    probe_series,
+    write_csv,
+)
 
 #: the paper's profile-error time (Fig. 11)
 ERROR_TIME = 15.32
@@ -193,7 +208,7 @@ def report_solitary_wave(study, cases: dict[str, Case], out_dir: Path) -> Report
     out_dir = Path(out_dir)
     rep = Report()
     entries = [(run.run_id, case, run_dir, summary)
-               for run, case, run_dir, summary in finished_runs(study, cases, out_dir)]
+               for run, case, run_dir, summary in default_runs(study, cases, out_dir)]
     metrics = []
     for run_id, case, run_dir, summary in entries:
         m = wave_metrics(case, run_dir)
@@ -231,8 +246,39 @@ def report_solitary_wave(study, cases: dict[str, Case], out_dir: Path) -> Report
     rep.markdown = ("## Solitary wave propagation\n\nCrest: maximum of each gauge after a 0.1 s moving average, "
                     "per cent of A; celerity: slope of gauge x against crest time (x >= 5 m); E: mean |eta - "
                     f"eta_ana| / A within 3/k of the crest at t = {ERROR_TIME:g} s.\n\n" + md_table(header, rows)
-                    + "\n\n" + checks_markdown(rep.checks))
+                    + "\n\n" + _wave_paper_rules(study, cases, out_dir, rep) + checks_markdown(rep.checks))
     return rep
+
+
+def _wave_paper_rules(study, cases, out_dir: Path, rep: Report) -> str:
+    """Crests, celerity and profile error of each default run beside its paper-rules run."""
+    partners = paper_partners(study, cases, out_dir)
+    rows, names = [], []
+    pairs = []
+    for run, case, run_dir, _ in default_runs(study, cases, out_dir):
+        entry = partner_of(run, partners)
+        if entry is not None:
+            pairs.append((run, case, run_dir, entry))
+            names += [n for n, _ in _gauges(case) if n not in names]
+
+    def values(case, run_dir):
+        m = wave_metrics(case, run_dir)
+        return ([fmt(100 * _kept(m, n), ".1f") for n in names]
+                + [fmt(m["celerity"] / m["c_theory"] - 1, "+.2%"),
+                   fmt(100 * m.get("profile", {}).get("E", math.nan), ".2f")])
+
+    for run, case, run_dir, entry in pairs:
+        status = paper_status(entry)
+        rows.append([run.run_id, f"{_piston_law(case).depth / case.resolution.dx:.3g}"] + paper_cells(
+            values(case, run_dir), values(entry[1], entry[2]) if status is None else None, status))
+    if not rows:
+        return ""
+    header = ["run", "d/dx"] + paper_columns([f"{n} (% A)" for n in names] + ["celerity vs sqrt(g(d+A))",
+                                                                            f"E at {ERROR_TIME:g} s (% A)"])
+    rep.tables.append(write_csv(out_dir / "solitary_wave_paper_rules.csv", header, rows))
+    return ("### The paper's boundary rules beside the default\n\nThe same run with Neumann wall rows, p = 0 on "
+            "surface particles and no shifting ('failed at t = ...' where it did not complete).\n\n"
+            + md_table(header, rows) + "\n\n")
 
 
 # ------------------------------------------------------------------------------------------ impact
@@ -310,7 +356,7 @@ def report_solitary_impact(study, cases: dict[str, Case], out_dir: Path) -> Repo
     out_dir = Path(out_dir)
     rep = Report()
     entries = []
-    for run, case, run_dir, summary in finished_runs(study, cases, out_dir):
+    for run, case, run_dir, summary in default_runs(study, cases, out_dir):
         m = impact_metrics(case, run_dir)
         m.update(run=run.run_id, wall=float(summary.get("wall_seconds", math.nan)))
         entries.append((run.run_id, case, run_dir, m))
@@ -349,6 +395,35 @@ def report_solitary_impact(study, cases: dict[str, Case], out_dir: Path) -> Repo
                     "largest elevation (0.1 s moving average) and the largest one more than 1 s after it; P1, P2: "
                     "dynamic pressure (total minus rho0 g (d - z)) after a 0.02 s moving average; run-up: the "
                     "highest water within 2 dx of the end wall.\n\n" + md_table(header, rows) + "\n\n"
-                    + checks_markdown(rep.checks))
+                    + _impact_paper_rules(study, cases, out_dir, rep) + checks_markdown(rep.checks))
     return rep
+
+
+def _impact_paper_rules(study, cases, out_dir: Path, rep: Report) -> str:
+    """Reflected crest, peak pressures and run-up of each default run beside its paper-rules run."""
+    partners = paper_partners(study, cases, out_dir)
+
+    def values(case, run_dir):
+        m = impact_metrics(case, run_dir)
+        return [fmt(m.get("Set2", {}).get("incident"), ".4f"), fmt(m.get("Set2", {}).get("reflected"), ".4f"),
+                fmt(m.get("P1", {}).get("peak"), ".0f"), fmt(m.get("P2", {}).get("peak"), ".0f"),
+                fmt(m.get("runup", {}).get("R"), ".3f")]
+
+    rows = []
+    for run, case, run_dir, _ in default_runs(study, cases, out_dir):
+        entry = partner_of(run, partners)
+        if entry is None:
+            continue
+        status = paper_status(entry)
+        angles = [w.end_angle for w in case.walls if w.end_angle is not None]
+        rows.append([run.run_id, f"{angles[0] if angles else 90.0:g}"] + paper_cells(
+            values(case, run_dir), values(entry[1], entry[2]) if status is None else None, status))
+    if not rows:
+        return ""
+    header = ["run", "wall angle (deg)"] + paper_columns(["Set2 incident (m)", "Set2 reflected (m)", "P1 peak (Pa)",
+                                                          "P2 peak (Pa)", "run-up R (m)"])
+    rep.tables.append(write_csv(out_dir / "solitary_impact_paper_rules.csv", header, rows))
+    return ("### The paper's boundary rules beside the default\n\nThe same run with Neumann wall rows, p = 0 on "
+            "surface particles and no shifting ('failed at t = ...' where it did not complete).\n\n"
+            + md_table(header, rows) + "\n\n")
 
