@@ -11,8 +11,8 @@ import pytest
 SRC = Path(__file__).resolve().parents[1] / "src" / "isph"
 
 #: bottom to top; a module may import its own layer and the layers below it
-LAYERS = {"errors": 0, "_version": 0, "sph": 1, "operators": 2, "solver": 3, "setup": 4, "runtime": 5,
-          "analysis": 6, "study": 7, "api": 8, "bench": 8, "cli": 8, "__init__": 8}
+LAYERS = {"errors": 0, "_version": 0, "registry": 0, "sph": 1, "operators": 2, "solver": 3, "setup": 4,
+          "runtime": 5, "analysis": 6, "study": 7, "api": 8, "bench": 8, "cli": 8, "__init__": 8}
 
 
 def _module(path: Path) -> str:

@@ -19,7 +19,7 @@ def test_only_the_top_row_of_still_water_is_flagged(detector):
     ps = build_particles(case)
     model = Model.from_case(case)
     st = Stencil.build(ps.x, ps.m / 1000.0, model.h)
-    report = model.detector.detect(st, ps.n_fluid, model.n0, model.dx)
+    report = model.surface.detector.detect(st, ps.n_fluid, model.n0, model.dx)
     y = ps.x[:ps.n_fluid, 1]
     top = np.isclose(y, 0.39)
     assert np.array_equal(report.flags, top)

@@ -4,7 +4,7 @@ import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
-from isph.solver.tension import TensionRelease
+from isph.solver.tension import TENSION_RELEASES
 
 DIAG = 4.0
 
@@ -29,7 +29,7 @@ def test_resolve_releases_every_negative_near_the_surface_and_solves_again():
     b[3:5] = -3.0  # a pull: p < 0 around rows 3-4
     candidates = np.zeros(12, dtype=bool)
     candidates[:7] = True
-    rule = TensionRelease("resolve", passes=3, tolerance=0.0)
+    rule = TENSION_RELEASES.get("resolve")(passes=3, tolerance=0.0)
     released = rule.start(A, b, candidates, np.zeros(12, dtype=bool), DIAG)
     assert not released.any()
     p, _ = _solve(A, b, None)
@@ -48,7 +48,7 @@ def test_small_tensions_are_set_to_zero_without_a_solve():
     candidates = np.ones(12, dtype=bool)
     p, _ = _solve(A, b, None)
     assert 0 > p.min() > -1.0
-    rule = TensionRelease("carry", passes=2, tolerance=1.0)
+    rule = TENSION_RELEASES.get("carry")(passes=2, tolerance=1.0)
     released = rule.start(A, b, candidates, np.zeros(12, dtype=bool), DIAG)
     p2, released, solves, _, _ = rule.apply(A, b, p, candidates, released, DIAG, _solve)
     assert solves == 0
@@ -61,7 +61,7 @@ def test_carry_imposes_last_steps_set_and_drops_particles_whose_row_asks_for_pre
     candidates = np.ones(12, dtype=bool)
     carried = np.zeros(12, dtype=bool)
     carried[[2, 9]] = True
-    rule = TensionRelease("carry", passes=2, tolerance=0.0)
+    rule = TENSION_RELEASES.get("carry")(passes=2, tolerance=0.0)
     A1, b1 = A.copy(), b.copy()
     released = rule.start(A1, b1, candidates, carried, DIAG)
     assert np.array_equal(released, carried)

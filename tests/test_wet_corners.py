@@ -20,7 +20,7 @@ RHO_G = 1000.0 * 9.81
 
 def _wet(ps, model):
     st = Stencil.build(ps.x, ps.m / model.rho0, model.h, model.kernel)
-    return ~dry_walls(st, ps, model.wall_fluid_reference, model.wet_fraction)  # as stepping.step calls it
+    return ~dry_walls(st, ps, model.boundary.wall_fluid_reference, model.boundary.wet_fraction)  # as a step does
 
 
 @pytest.mark.parametrize("rows", ["extrapolated", "neumann"])

@@ -2,11 +2,12 @@
 
 ``get_scheme("c1ki").prepare(stencil).gradient(p)`` is the whole interface.
 
-Layer 2, the discrete operators: may import :mod:`isph.sph` only.
+Layer 2, the discrete operators: may import :mod:`isph.sph` and the leaf :mod:`isph.registry` only.
 """
 
 from __future__ import annotations
 
+from ..registry import Registry, UnknownChoiceError
 from .base import GradientOperator, GradientScheme
 from .c1ki import C1KIGradient
 from .mls import MLSGradient
@@ -14,15 +15,16 @@ from .sfdi import SFDIGradient
 from .sph import SPHGradient
 from .stencil import Stencil
 
-#: Registry of gradient schemes; the key is the name users type.
-SCHEMES: dict[str, type[GradientScheme]] = {
-    cls.name: cls for cls in (SPHGradient, SFDIGradient, MLSGradient, C1KIGradient)
-}
+#: Registry of gradient schemes (``solver.scheme``); the key is the name users type.
+SCHEMES = Registry("gradient scheme", "solver.scheme")
+for _cls in (SPHGradient, SFDIGradient, MLSGradient, C1KIGradient):
+    SCHEMES.add(_cls.name, _cls)
+del _cls
 
 DEFAULT_SCHEME = "c1ki"
 
 
-class UnknownSchemeError(ValueError):
+class UnknownSchemeError(UnknownChoiceError):
     """Raised for a scheme name not in :data:`SCHEMES`."""
 
 

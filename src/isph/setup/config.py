@@ -17,8 +17,7 @@ from typing import Any, Sequence
 
 import tomli_w
 
-from ..operators import SCHEMES
-from ..sph.kernels import KERNELS
+from ..solver.plugins import FAMILIES
 
 
 class CaseError(ValueError):
@@ -55,7 +54,7 @@ class Physics:
 class Resolution:
     dx: float = _f(REQUIRED, "float", "m", "initial particle spacing", lo=0.0, lo_open=True)
     h_over_dx: float = _f(1.3, "float", "-", "smoothing length over spacing", lo=0.8, hi=3.0)
-    kernel: str = _f("cubic_spline", "str", "", "smoothing kernel", choices=tuple(KERNELS))
+    kernel: str = _f("cubic_spline", "str", "", "smoothing kernel", choices=FAMILIES["resolution.kernel"])
     dummy_layers: int = _f(0, "int", "-", "dummy layers behind each wall; 0 = enough for the kernel support",
                            lo=0, hi=10)
 
@@ -93,19 +92,19 @@ class PPE:
     alpha: float = _f(0.01, "float", "-", "blending coefficient of the density-invariance source (eq. 11)",
                       lo=0.0, hi=1.0)
     blend: str = _f("convex", "str", "", "convex: (1-alpha) DF + alpha DI; additive: DF + alpha DI",
-                    choices=("convex", "additive"))
+                    choices=FAMILIES["solver.ppe.blend"])
     rtol: float = _f(1.0e-8, "float", "-", "relative residual at which the pressure solve stops",
                      lo=0.0, hi=1e-2, lo_open=True)
     max_iterations: int = _f(200, "int", "-", "iteration limit of the Krylov solver", lo=1)
     solver: str = _f("bicgstab", "str", "", "Krylov method (or 'direct' for SuperLU, small cases only; gmres needs "
-                     "backend = scipy)", choices=("bicgstab", "gmres", "direct"))
+                     "backend = scipy)", choices=FAMILIES["solver.ppe.solver"])
     preconditioner: str = _f("amg", "str", "", "amg = one algebraic-multigrid V-cycle (method: `amg`); none",
-                             choices=("amg", "none"))
+                             choices=FAMILIES["solver.ppe.preconditioner"])
     backend: str = _f("compiled", "str", "", "compiled = BiCGStab and V-cycle in one Numba call on a pyamg "
                       "hierarchy; scipy = scipy's Krylov loop with pyamg's own V-cycle (the reference)",
-                      choices=("compiled", "scipy"))
+                      choices=FAMILIES["solver.ppe.backend"])
     amg: str = _f("ruge_stuben", "str", "", "AMG hierarchy built by pyamg: ruge_stuben = classical AMG; "
-                  "smoothed_aggregation", choices=("ruge_stuben", "smoothed_aggregation"))
+                  "smoothed_aggregation", choices=FAMILIES["solver.ppe.amg"])
     smoothing_sweeps: int = _f(1, "int", "", "Gauss-Seidel sweeps before and after the coarse correction on each "
                                "level (compiled backend; 1 = forward before, backward after; 2 = symmetric, as "
                                "pyamg)", lo=1, hi=4)
@@ -114,19 +113,20 @@ class PPE:
                         "1.5 times its first count + 2); 0 = rebuild every step", lo=0, hi=1000)
     density_invariance: str = _f("interior", "str", "", "where the density-invariance source acts: interior = "
                                  "not where the free surface truncates the kernel support; everywhere",
-                                 choices=("interior", "everywhere"))
+                                 choices=FAMILIES["solver.ppe.density_invariance"])
     divergence: str = _f("sph", "str", "", "divergence of u* in the PPE source: sph = eq. (13); consistent = "
                          "eq. (13) with the kernel-gradient correction, exact for linear velocity fields (also on "
-                         "strained lattices)", choices=("sph", "consistent"))
+                         "strained lattices)", choices=FAMILIES["solver.ppe.divergence"])
     laplacian: str = _f("corrected", "str", "", "corrected = eq. (15) made exact for linear fields where the "
                         "support is truncated; corrected_near_surface = only next to the free surface; "
-                        "shao_lo = eq. (15) as published", choices=("corrected", "corrected_near_surface", "shao_lo"))
+                        "shao_lo = eq. (15) as published", choices=FAMILIES["solver.ppe.laplacian"])
 
 
 @dataclass(frozen=True)
 class FreeSurface:
     detector: str = _f("mpam", "str", "", "mpam = number density plus auxiliary functions (docs/method.md §5.3); "
-                                          "density = number density only", choices=("mpam", "density"))
+                                          "density = number density only",
+                                          choices=FAMILIES["solver.free_surface.detector"])
     beta1: float = _f(0.85, "float", "-", "number-density ratio below which a particle is on the surface",
                       lo=0.0, hi=1.0)
     beta2: float = _f(0.97, "float", "-", "ratio above which it is interior (between: auxiliary functions)",
@@ -138,12 +138,13 @@ class FreeSurface:
     tension_release: str = _f("carry", "str", "", "carry = the previous step's released set is imposed in the "
                               "first solve, less particles whose row now asks for p > 0, new negatives re-solved; "
                               "resolve = every step starts with none released (about one more solve per step after "
-                              "a wall impact)", choices=("carry", "resolve"))
+                              "a wall impact)", choices=FAMILIES["solver.free_surface.tension_release"])
     tension_tolerance: float = _f(1.0, "float", "rho0 |g| dx", "re-solve for new negatives only when one is below "
                                   "-tension_tolerance rho0 |g| dx; smaller tensions are set to 0 without a re-solve",
                                   lo=0.0)
     pressure: str = _f("extrapolated", "str", "", "Dirichlet value on surface particles: zero (the paper) or "
-                       "extrapolated to the surface half a spacing outside them", choices=("extrapolated", "zero"))
+                       "extrapolated to the surface half a spacing outside them",
+                       choices=FAMILIES["solver.free_surface.pressure"])
 
 
 @dataclass(frozen=True)
@@ -152,13 +153,14 @@ class WallRules:
                        "derivative (docs/method.md §6.2); extrapolated = kernel average of the adjacent fluid "
                        "pressure plus the hydrostatic and wall-acceleration term (Adami et al. 2012), solved in "
                        "the same system",
-                       choices=("neumann", "extrapolated"))
+                       choices=FAMILIES["solver.walls.pressure"])
     wet_fraction: float = _f(0.5, "float", "-", "a wall particle is wet (has a wall row) when the fluid fills this "
                              "fraction of the support it has on a submerged wall; else p = 0 and it is no "
                              "neighbour in the pressure operators", lo=0.0, hi=1.0)
     divergence_velocity: str = _f("free_slip", "str", "", "wall and dummy velocity in the divergence (eq. 13): "
                                   "free_slip = fluid's tangential velocity and (u_w + g dt) normal; wall = "
-                                  "u_w + g dt (docs/method.md §6.4)", choices=("free_slip", "wall"))
+                                  "u_w + g dt (docs/method.md §6.4)",
+                                  choices=FAMILIES["solver.walls.divergence_velocity"])
     clearance: float = _f(0.25, "float", "dx", "closest a fluid particle may come to a wall line before it is "
                           "put back (kinematic no-penetration)", lo=-10.0, hi=1.0)
 
@@ -170,7 +172,7 @@ class Shifting:
     max_shift: float = _f(0.2, "float", "dx", "largest shift per step", lo=0.0, hi=1.0)
     speed: str = _f("max", "str", "", "velocity in D: local = |u_i| (Lind et al. 2012); max = the largest fluid "
                     "speed (Xu et al. 2009), which also shifts slow regions such as stagnation corners",
-                    choices=("local", "max"))
+                    choices=FAMILIES["solver.shifting.speed"])
     velocity_correction: bool = _f(False, "bool", "", "also correct the velocity to the shifted position, "
                                    "u += dr . grad u (Lind et al. 2012)")
 
@@ -187,10 +189,11 @@ class Collisions:
 
 @dataclass(frozen=True)
 class Solver:
-    scheme: str = _f("c1ki", "str", "", "pressure-gradient scheme", choices=tuple(SCHEMES))
+    scheme: str = _f("c1ki", "str", "", "pressure-gradient scheme", choices=FAMILIES["solver.scheme"])
     viscous_positions: str = _f("intermediate", "str", "", "where the viscous term (eq. 14) is evaluated: "
                                 "current = at r_n (the paper's order, a second neighbour search per step); "
-                                "intermediate = on the neighbour list at r*", choices=("intermediate", "current"))
+                                "intermediate = on the neighbour list at r*",
+                                choices=FAMILIES["solver.viscous_positions"])
     ppe: PPE = field(default_factory=PPE, metadata=dict(kind="section"))
     free_surface: FreeSurface = field(default_factory=FreeSurface, metadata=dict(kind="section"))
     walls: WallRules = field(default_factory=WallRules, metadata=dict(kind="section"))

@@ -27,12 +27,13 @@ from __future__ import annotations
 
 import warnings
 from dataclasses import dataclass
-from typing import Callable
 
 import numba
 import numpy as np
 import scipy.linalg as sla
 import scipy.sparse as sp
+
+from ..registry import Registry
 
 #: indices are cast to unsigned in the hot loops: Numba then skips its negative-index
 #: wrap-around test, which made a CSR product 2x slower than scipy's
@@ -59,17 +60,16 @@ def _smoothed_aggregation(A: sp.csr_matrix, max_coarse: int):
                                              smooth=("jacobi", {"weighting": "local"}))
 
 
-#: name -> pyamg set-up; a new AMG method is one function and one line here
-AMG_METHODS: dict[str, Callable] = {"ruge_stuben": _ruge_stuben, "smoothed_aggregation": _smoothed_aggregation}
+#: ``solver.ppe.amg``: name -> pyamg set-up ``setup(A, max_coarse)``; a new AMG method is one function and
+#: one line here
+AMG_METHODS = Registry("AMG method", "solver.ppe.amg")
+AMG_METHODS.add("ruge_stuben", _ruge_stuben)
+AMG_METHODS.add("smoothed_aggregation", _smoothed_aggregation)
 
 
 def build_pyamg(A: sp.csr_matrix, method: str, max_coarse: int = 300):
     """The pyamg hierarchy of ``A`` by the registered ``method``."""
-    try:
-        setup = AMG_METHODS[method]
-    except KeyError:
-        raise ValueError(f"unknown AMG method {method!r}; expected one of {', '.join(AMG_METHODS)}") from None
-    return setup(A, max_coarse)
+    return AMG_METHODS.get(method)(A, max_coarse)
 
 
 def _blocks(n: int) -> np.ndarray:
@@ -348,6 +348,32 @@ def _axpby(y, a, x, b, z):
 
 
 @numba.njit(cache=True)
+def _cycle_workspace(total):
+    """The V-cycle's work vectors over all levels (x, b, r, the previous x of the hybrid sweeps)."""
+    return np.zeros(total), np.zeros(total), np.zeros(total), np.zeros(total)
+
+
+@numba.njit(cache=True)
+def _direction(p, r, v, it, rho, rho_old, alpha, omega):
+    """BiCGStab's search direction: p = r (first iteration), else p = r + beta (p - omega v)."""
+    n = p.shape[0]
+    if it == 1:
+        for i in range(n):
+            p[i] = r[i]
+    else:
+        beta = (rho / rho_old) * (alpha / omega)
+        for i in range(n):
+            p[i] = r[i] + beta * (p[i] - omega * v[i])
+
+
+@numba.njit(cache=True)
+def _update_x(x, alpha, phat, omega, shat):
+    """x += alpha phat + omega shat."""
+    for i in range(x.shape[0]):
+        x[i] += alpha * phat[i] + omega * shat[i]
+
+
+@numba.njit(cache=True)
 def _bicgstab(f_ptr, f_idx, f_val, b, x, rtol, maxiter, n_levels, sizes, vs, a_ptr, a_idx, a_val, a_ps,
               a_zs, p_ptr, p_idx, p_val, p_ps, p_zs, r_ptr, r_idx, r_val, r_ps, r_zs, blocks, bs, lu, piv,
               sweeps):
@@ -355,11 +381,7 @@ def _bicgstab(f_ptr, f_idx, f_val, b, x, rtol, maxiter, n_levels, sizes, vs, a_p
     application. x (the initial guess) is overwritten. Returns (iterations, relative residual);
     the residual is recomputed from x at the end."""
     n = b.shape[0]
-    total = vs[n_levels]
-    xw = np.zeros(total)
-    bw = np.zeros(total)
-    rw = np.zeros(total)
-    xold = np.zeros(total)
+    xw, bw, rw, xold = _cycle_workspace(vs[n_levels])
     r = np.empty(n)
     _residual_sub(f_ptr, f_idx, f_val, 0, 0, n, x, b, r, 0)
     bnorm = np.sqrt(_dot(b, b))
@@ -371,12 +393,7 @@ def _bicgstab(f_ptr, f_idx, f_val, b, x, rtol, maxiter, n_levels, sizes, vs, a_p
     if rnorm <= rtol * bnorm:
         return 0, rnorm / bnorm
     rhat = r.copy()
-    p = np.zeros(n)
-    v = np.zeros(n)
-    phat = np.empty(n)
-    shat = np.empty(n)
-    s = np.empty(n)
-    t = np.empty(n)
+    p, v, phat, shat, s, t = np.zeros(n), np.zeros(n), np.empty(n), np.empty(n), np.empty(n), np.empty(n)
     rho_old = 1.0
     alpha = 1.0
     omega = 1.0
@@ -386,13 +403,7 @@ def _bicgstab(f_ptr, f_idx, f_val, b, x, rtol, maxiter, n_levels, sizes, vs, a_p
         rho = _dot(rhat, r)
         if rho == 0.0 or not np.isfinite(rho):
             break
-        if it == 1:
-            for i in range(n):
-                p[i] = r[i]
-        else:
-            beta = (rho / rho_old) * (alpha / omega)
-            for i in range(n):
-                p[i] = r[i] + beta * (p[i] - omega * v[i])
+        _direction(p, r, v, it, rho, rho_old, alpha, omega)
         _vcycle(f_ptr, f_idx, f_val, p, phat, n_levels, sizes, vs, a_ptr, a_idx, a_val, a_ps, a_zs, p_ptr,
                 p_idx, p_val, p_ps, p_zs, r_ptr, r_idx, r_val, r_ps, r_zs, blocks, bs, lu, piv, sweeps, xw, bw,
                 rw, xold)
@@ -414,8 +425,7 @@ def _bicgstab(f_ptr, f_idx, f_val, b, x, rtol, maxiter, n_levels, sizes, vs, a_p
         _spmv_sub(f_ptr, f_idx, f_val, 0, 0, n, shat, 0, t, 0, 0.0)
         tt = _dot(t, t)
         omega = _dot(t, s) / tt if tt > 0.0 else 0.0
-        for i in range(n):
-            x[i] += alpha * phat[i] + omega * shat[i]
+        _update_x(x, alpha, phat, omega, shat)
         _axpby(r, 1.0, s, -omega, t)
         rnorm = np.sqrt(_dot(r, r))
         rho_old = rho

@@ -28,6 +28,7 @@ import numba
 import numpy as np
 
 from ..operators.stencil import Stencil
+from ..registry import Registry
 
 #: unsigned indices in the pair loops: Numba then skips its negative-index wrap-around test
 U = numba.uint64
@@ -71,3 +72,41 @@ def collide(stencil: Stencil, u: np.ndarray, n_fluid: int, dx: float, distance: 
              min(interior_distance, distance) * dx, 0.5 * (1.0 + restitution), active, du)
     u[:n_fluid] += du
     return int(np.count_nonzero(np.any(du != 0.0, axis=1)))
+
+
+class Collisions:
+    """Interface of the collision family (``solver.collisions``): ``apply(stencil, u, n_fluid, active)``
+    changes the first n_fluid velocities in place and returns how many changed. ``enabled = false``
+    selects the no-op ``off``; ``true`` selects ``lee``."""
+
+    name = ""
+
+    def __init__(self, section, constants):
+        pass
+
+    @staticmethod
+    def build(section, constants) -> "Collisions":
+        return COLLISIONS.get(COLLISIONS_SWITCH[section.enabled])(section, constants)
+
+    def apply(self, stencil: Stencil, u: np.ndarray, n_fluid: int, active: np.ndarray) -> int:
+        return 0
+
+
+class LeeCollisions(Collisions):
+    """The rule of Lee et al. (2011) above (docs/method.md §9.2)."""
+
+    def __init__(self, section, constants):
+        self.distance, self.interior_distance = section.distance, section.interior_distance
+        self.restitution = section.restitution
+        self.dx = constants.dx
+
+    def apply(self, stencil, u, n_fluid, active):
+        return collide(stencil, u, n_fluid, self.dx, self.distance, self.restitution, active, self.interior_distance)
+
+
+#: the collision family: ``off`` is the no-op (``solver.collisions.enabled = false``)
+COLLISIONS = Registry("collision model", "solver.collisions.enabled")
+COLLISIONS.add("lee", LeeCollisions)
+COLLISIONS.add("off", Collisions)
+#: ``solver.collisions.enabled`` -> the COLLISIONS name it selects
+COLLISIONS_SWITCH = {True: "lee", False: "off"}

@@ -22,6 +22,7 @@ import numpy as np
 
 from ..operators.stencil import Stencil
 from ..operators.sums import surface_indicators
+from ..registry import Registry
 from ..sph.geometry import fill_rectangle
 from ..sph.kernels import Kernel
 
@@ -76,20 +77,25 @@ class DensityDetector:
         return SurfaceReport((ratio < self.beta2) | (count < 3), ratio, fx, fy)
 
 
-DETECTORS = {"mpam": MPAMDetector, "density": DensityDetector}
+#: ``solver.free_surface.detector``: classes built with (beta1, beta2, a_f, d_c), each with
+#: ``detect(stencil, n_fluid, n0, dx) -> SurfaceReport``
+DETECTORS = Registry("free-surface detector", "solver.free_surface.detector")
+DETECTORS.add("mpam", MPAMDetector)
+DETECTORS.add("density", DensityDetector)
 
 
 def make_detector(name: str, beta1: float, beta2: float, a_f: float, d_c: float):
     """Instantiate the detector registered as ``name``."""
-    return DETECTORS[name](beta1=beta1, beta2=beta2, a_f=a_f, d_c=d_c)
+    return DETECTORS.get(name)(beta1=beta1, beta2=beta2, a_f=a_f, d_c=d_c)
 
 
-def surface_pressure(report: SurfaceReport, grad_p: np.ndarray, dx: float, mode: str,
-                     cap: float = np.inf) -> np.ndarray:
-    """Dirichlet values for the surface particles of ``report`` (zero elsewhere).
+def _zero_pressure(report: SurfaceReport, grad_p: np.ndarray, dx: float, cap: float = np.inf) -> np.ndarray:
+    """``zero``: p = 0 at the particle centres (the paper's condition)."""
+    return np.zeros(report.flags.shape[0])
 
-    ``zero``: p = 0 at the particle centres (the paper's condition). ``extrapolated``: the
-    free surface is taken half a spacing outside the centre of a surface particle, along
+
+def _extrapolated_pressure(report: SurfaceReport, grad_p: np.ndarray, dx: float, cap: float = np.inf) -> np.ndarray:
+    """``extrapolated``: the free surface is taken half a spacing outside the centre of a surface particle, along
     the outward normal n = -F/|F| (F the kernel-weighted centroid offset the detector
     computed, over the pressure stencil, whose dry walls count as air), so
     p = max(0, -(dx/2) n . grad p) with grad p from the previous step. For still water this
@@ -99,7 +105,7 @@ def surface_pressure(report: SurfaceReport, grad_p: np.ndarray, dx: float, mode:
     """
     flags = report.flags
     out = np.zeros(flags.shape[0])
-    if mode == "zero" or not flags.any():
+    if not flags.any():
         return out
     f = np.hypot(report.fx, report.fy)
     ok = flags & (f > 1e-6)
@@ -107,6 +113,39 @@ def surface_pressure(report: SurfaceReport, grad_p: np.ndarray, dx: float, mode:
     ny = -report.fy[ok] / f[ok]
     out[ok] = np.clip(-0.5 * dx * (nx * grad_p[ok, 0] + ny * grad_p[ok, 1]), 0.0, cap)
     return out
+
+
+#: ``solver.free_surface.pressure``: the Dirichlet value of surface particles,
+#: ``rule(report, grad_p, dx, cap) -> (n_fluid,)`` (zero at particles that are not on the surface)
+SURFACE_PRESSURES = Registry("surface pressure rule", "solver.free_surface.pressure")
+SURFACE_PRESSURES.add("extrapolated", _extrapolated_pressure)
+SURFACE_PRESSURES.add("zero", _zero_pressure)
+
+
+def surface_pressure(report: SurfaceReport, grad_p: np.ndarray, dx: float, mode: str,
+                     cap: float = np.inf) -> np.ndarray:
+    """Dirichlet values for the surface particles of ``report`` by the rule registered as ``mode``."""
+    return SURFACE_PRESSURES.get(mode)(report, grad_p, dx, cap)
+
+
+class SurfaceRule:
+    """The free-surface treatment of ``solver.free_surface``: a detector (:data:`DETECTORS`) that flags the
+    surface particles and the Dirichlet value imposed on them (:data:`SURFACE_PRESSURES`), capped at
+    rho0 |g| dx (docs/method.md §5, §4.4). The tension release is its own family (isph.solver.tension):
+    it acts on the solved system, whatever the detector."""
+
+    def __init__(self, section, constants):
+        self.detector = make_detector(section.detector, section.beta1, section.beta2, section.a_f, section.d_c)
+        self.value = SURFACE_PRESSURES.get(section.pressure)
+        self.dx = constants.dx
+        self.cap = constants.rho0 * constants.g * constants.dx
+
+    def detect(self, stencil: Stencil, n_fluid: int, n0: float) -> SurfaceReport:
+        return self.detector.detect(stencil, n_fluid, n0, self.dx)
+
+    def dirichlet(self, report: SurfaceReport, grad_p: np.ndarray) -> np.ndarray:
+        """(n_fluid,) the imposed pressure of the surface particles (zero elsewhere)."""
+        return self.value(report, grad_p, self.dx, self.cap)
 
 
 @numba.njit(cache=True, parallel=True)

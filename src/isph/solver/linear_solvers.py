@@ -30,6 +30,7 @@ import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
+from ..registry import Registry
 from . import amg
 
 #: a Ruge-Stuben set-up with its LU costs about 8-10 BiCGStab iterations of the same matrix (23 ms
@@ -191,14 +192,13 @@ class ScipyAMGSolver(_AMGSolver):
 
     def __init__(self, rtol, max_iterations, amg_method="ruge_stuben", reuse_steps=10, krylov="bicgstab", **kw):
         super().__init__(rtol, max_iterations, amg_method, reuse_steps)
-        self.krylov = krylov
+        self.krylov = KRYLOV_METHODS.get(krylov)
 
     def _build(self, A):
         return amg.build_pyamg(A, self.kept.method)
 
     def _iterate(self, A, b, x0, h, bnorm):
-        return _scipy_krylov(self.krylov, A, b, x0, h.aspreconditioner(cycle="V"), self.rtol, self.max_iterations,
-                             bnorm)
+        return self.krylov.run(A, b, x0, h.aspreconditioner(cycle="V"), self.rtol, self.max_iterations, bnorm)
 
 
 class ScipyPlainSolver(LinearSolver):
@@ -208,12 +208,11 @@ class ScipyPlainSolver(LinearSolver):
 
     def __init__(self, rtol, max_iterations, krylov="bicgstab", **kw):
         super().__init__(rtol, max_iterations)
-        self.krylov = krylov
+        self.krylov = KRYLOV_METHODS.get(krylov)
 
     def solve(self, A, b, x0):
         t0 = time.perf_counter()
-        x, its, res = _scipy_krylov(self.krylov, A, b, x0, None, self.rtol, self.max_iterations,
-                                    float(np.linalg.norm(b)))
+        x, its, res = self.krylov.run(A, b, x0, None, self.rtol, self.max_iterations, float(np.linalg.norm(b)))
         return x, LinearSolveStats(its, res, 0.0, time.perf_counter() - t0, False)
 
 
@@ -230,36 +229,83 @@ class DirectSolver(LinearSolver):
         return x, LinearSolveStats(1, res, t1 - t0, 0.0, False)
 
 
-def _scipy_krylov(krylov, A, b, x0, M, rtol, maxiter, bnorm):
-    iterations = [0]
+class ScipyKrylov:
+    """scipy's Krylov method ``function`` (``bicgstab``, ``gmres``) with an iteration count."""
 
-    def count(_):
-        iterations[0] += 1
+    def __init__(self, function: Callable, **options):
+        self.function = function
+        self.options = options
 
-    fn = spla.bicgstab if krylov == "bicgstab" else spla.gmres
-    kwargs = dict(x0=x0, rtol=rtol, atol=0.0, maxiter=maxiter, M=M, callback=count)
-    if krylov == "gmres":
-        kwargs["callback_type"] = "pr_norm"
-    x, _info = fn(A, b, **kwargs)
-    res = float(np.linalg.norm(b - A @ x)) / bnorm
-    return x, iterations[0], res
+    def run(self, A, b, x0, M, rtol, maxiter, bnorm):
+        """(x, iterations, relative residual) of a solve preconditioned by M (or None)."""
+        iterations = [0]
+
+        def count(_):
+            iterations[0] += 1
+
+        x, _info = self.function(A, b, x0=x0, rtol=rtol, atol=0.0, maxiter=maxiter, M=M, callback=count,
+                                 **self.options)
+        res = float(np.linalg.norm(b - A @ x)) / bnorm
+        return x, iterations[0], res
+
+
+@dataclass(frozen=True)
+class LinearSettings:
+    """The ``solver.ppe`` keys of the linear solve (docs/cases.md)."""
+
+    solver: str = "bicgstab"
+    preconditioner: str = "amg"
+    backend: str = "compiled"
+    amg: str = "ruge_stuben"
+    rtol: float = 1e-8
+    max_iterations: int = 200
+    amg_reuse: int = 10
+    smoothing_sweeps: int = 1
+
+
+def _compiled(s: LinearSettings) -> LinearSolver:
+    if s.solver != "bicgstab":
+        raise ValueError("solver.ppe.backend = 'compiled' runs BiCGStab; use backend = 'scipy' for gmres")
+    return CompiledAMGSolver(s.rtol, s.max_iterations, s.amg, s.amg_reuse, s.smoothing_sweeps)
+
+
+def _scipy(s: LinearSettings) -> LinearSolver:
+    return ScipyAMGSolver(s.rtol, s.max_iterations, s.amg, s.amg_reuse, krylov=s.solver)
+
+
+#: ``solver.ppe.backend``: the AMG-preconditioned Krylov solvers, ``build(LinearSettings) -> LinearSolver``
+BACKENDS = Registry("PPE backend", "solver.ppe.backend")
+BACKENDS.add("compiled", _compiled)
+BACKENDS.add("scipy", _scipy)
+
+#: ``solver.ppe.preconditioner``: ``build(LinearSettings) -> LinearSolver`` (``amg``: by the backend)
+PRECONDITIONERS = Registry("PPE preconditioner", "solver.ppe.preconditioner")
+PRECONDITIONERS.add("amg", lambda s: BACKENDS.get(s.backend)(s))
+PRECONDITIONERS.add("none", lambda s: ScipyPlainSolver(s.rtol, s.max_iterations, krylov=s.solver))
+
+#: the Krylov methods the solvers run (``solver.ppe.solver`` less ``direct``)
+KRYLOV_METHODS = Registry("Krylov method", "solver.ppe.solver")
+KRYLOV_METHODS.add("bicgstab", ScipyKrylov(spla.bicgstab))
+KRYLOV_METHODS.add("gmres", ScipyKrylov(spla.gmres, callback_type="pr_norm"))
+
+#: ``solver.ppe.solver``: ``build(LinearSettings) -> LinearSolver``; a Krylov method goes through the
+#: preconditioner (and its backend), ``direct`` is SuperLU
+LINEAR_SOLVERS = Registry("PPE linear solver", "solver.ppe.solver")
+LINEAR_SOLVERS.add("bicgstab", lambda s: PRECONDITIONERS.get(s.preconditioner)(s))
+LINEAR_SOLVERS.add("gmres", lambda s: PRECONDITIONERS.get(s.preconditioner)(s))
+LINEAR_SOLVERS.add("direct", lambda s: DirectSolver(s.rtol, s.max_iterations))
+
+
+def linear_solver(section) -> LinearSolver:
+    """The linear solver a case's ``solver.ppe`` section (or a :class:`LinearSettings`) asks for."""
+    s = section if isinstance(section, LinearSettings) else LinearSettings(
+        section.solver, section.preconditioner, section.backend, section.amg, section.rtol, section.max_iterations,
+        section.amg_reuse, section.smoothing_sweeps)
+    return LINEAR_SOLVERS.get(s.solver)(s)
 
 
 def make_linear_solver(backend: str, krylov: str, preconditioner: str, amg_method: str, rtol: float,
                        max_iterations: int, reuse_steps: int, sweeps: int = 1) -> LinearSolver:
-    """The linear solver a case's ``solver.ppe`` section asks for."""
-    if krylov == "direct":
-        return DirectSolver(rtol, max_iterations)
-    if preconditioner == "none":
-        return ScipyPlainSolver(rtol, max_iterations, krylov=krylov)
-    if backend == "compiled":
-        if krylov != "bicgstab":
-            raise ValueError("solver.ppe.backend = 'compiled' runs BiCGStab; use backend = 'scipy' for gmres")
-        return CompiledAMGSolver(rtol, max_iterations, amg_method, reuse_steps, sweeps)
-    if backend == "scipy":
-        return ScipyAMGSolver(rtol, max_iterations, amg_method, reuse_steps, krylov=krylov)
-    raise ValueError(f"unknown PPE backend {backend!r}; expected one of {', '.join(BACKENDS)}")
-
-
-#: the ``solver.ppe.backend`` names
-BACKENDS = ("compiled", "scipy")
+    """The linear solver of these ``solver.ppe`` settings (:func:`linear_solver`)."""
+    return linear_solver(LinearSettings(krylov, preconditioner, backend, amg_method, rtol, max_iterations,
+                                        reuse_steps, sweeps))

@@ -14,10 +14,10 @@ pressures are eliminated through p_d = p_w(d) + c_d (docs/method.md §6.5). Rows
   ``"shao_lo"`` is eq. (15) as published (docs/solver-notes.md compares them);
 * free-surface fluid and dry wall particles (docs/method.md §4.4, §6.6): p_i = the
   imposed value (0, or the surface extrapolation of free_surface.py);
-* wet wall particles, ``wall_rows="extrapolated"`` (default; Adami et al. 2012):
+* wet wall particles, boundary model ``extrapolated`` (default; Adami et al. 2012):
   p_i - sum_f W_if (p_f + rho0 (g - a_w) . r_if) / sum_f W_if = 0 over the fluid neighbours f,
   scaled by 1/h^2 - a positive average that stays smooth where few fluid particles are near;
-* or ``wall_rows="neumann"`` (eq. 16 by SFDI, docs/method.md §6.2):
+* or boundary model ``neumann`` (eq. 16 by SFDI, docs/method.md §6.2):
   sum_{j in fluid, wall} c_ij (p_j - p_i) = rho0 n_i . (g - a_w), scaled by -1/h so that
   its diagonal is positive and of the size of the Laplacian rows (docs/solver-notes.md
   compares the two).
@@ -36,8 +36,10 @@ import scipy.sparse as sp
 
 from ..operators.stencil import NO_SKIP, SFDI_MIN_DETERMINANT, Stencil, sfdi_row
 from ..operators.sums import ETA2_OVER_H2
+from ..registry import Registry
 from ..sph.particles import Kind
-from .linear_solvers import make_linear_solver
+from .linear_solvers import LinearSolver, linear_solver
+from .walls import WallTerms
 
 _DUMMY = np.int8(Kind.DUMMY)
 #: unsigned indices in the assembly's loops: Numba then skips its negative-index wrap-around test
@@ -75,6 +77,94 @@ def _fixed_row(i, lo, hi, diag, value, cols, data, rhs):
     rhs[i] = diag * value
 
 
+@numba.njit(cache=True)
+def _interior_row(i, lo, hi, indices, xij, yij, rij, w, dwdr, kind, owner, volume, eta2, source, dummy_offset, dmin,
+                  corrected, gx_tmp, gy_tmp, data, cols, rhs):
+    """Interior fluid row i, eq. (15), first-order corrected where ``corrected`` and SFDI is regular."""
+    use_corr = corrected and sfdi_row(i, lo, hi, indices, xij, yij, rij, w, dmin, gx_tmp, gy_tmp, NO_SKIP)
+    bx = 0.0
+    by = 0.0
+    if use_corr:
+        for k in range(U(lo), U(hi)):
+            r = rij[k]
+            if r > 0.0:
+                a = 2.0 * volume[U(indices[k])] * r * dwdr[k] / (r * r + eta2)
+                bx -= a * xij[k]  # b_i = sum_j a_ij r_ji
+                by -= a * yij[k]
+    diag_slot = -1
+    diag = 0.0
+    bi = -source[i]
+    for k in range(U(lo), U(hi)):
+        j = indices[k]
+        r = rij[k]
+        e = 0.0  # coefficient of p_j in the row (times -1)
+        if r > 0.0:
+            coef = -2.0 * volume[U(j)] * r * dwdr[k] / (r * r + eta2)
+            diag += coef
+            e = -coef
+        if use_corr:
+            e -= bx * gx_tmp[k] + by * gy_tmp[k]
+        if j == i and r == 0.0:
+            diag_slot = numba.int64(k)
+            diag += e
+            cols[k] = i
+            data[k] = 0.0
+            continue
+        target = j
+        if kind[U(j)] == 2:
+            target = owner[U(j)]
+            bi -= e * dummy_offset[U(j)]
+        cols[k] = target
+        data[k] = e
+    data[diag_slot] += diag
+    rhs[i] = bi
+
+
+@numba.njit(cache=True)
+def _extrapolated_wall_row(i, lo, hi, indices, xij, yij, w, kind, diag_dirichlet, wall_force, data, cols, rhs,
+                           degenerate):
+    """Wall row i: p_i = sum_f W (p_f + f . r_if) / sum_f W over the fluid neighbours (Adami et al. 2012)."""
+    sw = 0.0
+    for k in range(U(lo), U(hi)):
+        if kind[U(indices[k])] == 0:
+            sw += w[k]
+    if sw <= 0.0:
+        degenerate[i] = True
+        _fixed_row(i, lo, hi, diag_dirichlet, 0.0, cols, data, rhs)
+        return
+    inv = diag_dirichlet / sw
+    fx = wall_force[i, 0]
+    fy = wall_force[i, 1]
+    b = 0.0
+    for k in range(U(lo), U(hi)):
+        j = indices[k]
+        cols[k] = j if kind[U(j)] != 2 else i
+        data[k] = 0.0
+        if kind[U(j)] == 0:
+            data[k] = -inv * w[k]
+            b += inv * w[k] * (fx * xij[k] + fy * yij[k])
+        if j == i:
+            data[k] = diag_dirichlet
+    rhs[i] = b
+
+
+@numba.njit(cache=True)
+def _neumann_wall_row(i, lo, hi, indices, xij, yij, rij, w, kind, normal, wall_rhs, inv_h, dmin, diag_dirichlet,
+                      is_dummy, gx_tmp, gy_tmp, data, cols, rhs, degenerate):
+    """Wall row i, eq. (16): the SFDI normal derivative over fluid and wall neighbours."""
+    if not sfdi_row(i, lo, hi, indices, xij, yij, rij, w, dmin, gx_tmp, gy_tmp, is_dummy):
+        degenerate[i] = True
+        _fixed_row(i, lo, hi, diag_dirichlet, 0.0, cols, data, rhs)
+        return
+    nx = normal[i, 0]
+    ny = normal[i, 1]
+    for k in range(U(lo), U(hi)):
+        j = indices[k]
+        cols[k] = j if kind[U(j)] != 2 else i
+        data[k] = -inv_h * (nx * gx_tmp[k] + ny * gy_tmp[k])
+    rhs[i] = -inv_h * wall_rhs[i]
+
+
 @numba.njit(cache=True, parallel=True)
 def _assemble(offsets, indices, xij, yij, rij, w, dwdr, kind, owner, dirichlet, p_dirichlet, volume, eta2,
               source, normal, wall_rhs, dummy_offset, inv_h, dmin, n_unk, diag_dirichlet, corrected_rows,
@@ -84,97 +174,59 @@ def _assemble(offsets, indices, xij, yij, rij, w, dwdr, kind, owner, dirichlet, 
         hi = offsets[i + 1]
         if dirichlet[i]:
             _fixed_row(i, lo, hi, diag_dirichlet, p_dirichlet[i], cols, data, rhs)
-            continue
-        if kind[i] == 0:  # interior fluid row, eq. (15), optionally first-order corrected
-            use_corr = corrected_rows[i] and sfdi_row(i, lo, hi, indices, xij, yij, rij, w, dmin, gx_tmp, gy_tmp,
-                                                      NO_SKIP)
-            bx = 0.0
-            by = 0.0
-            if use_corr:
-                for k in range(U(lo), U(hi)):
-                    r = rij[k]
-                    if r > 0.0:
-                        a = 2.0 * volume[U(indices[k])] * r * dwdr[k] / (r * r + eta2)
-                        bx -= a * xij[k]  # b_i = sum_j a_ij r_ji
-                        by -= a * yij[k]
-            diag_slot = -1
-            diag = 0.0
-            bi = -source[i]
-            for k in range(U(lo), U(hi)):
-                j = indices[k]
-                r = rij[k]
-                e = 0.0  # coefficient of p_j in the row (times -1)
-                if r > 0.0:
-                    coef = -2.0 * volume[U(j)] * r * dwdr[k] / (r * r + eta2)
-                    diag += coef
-                    e = -coef
-                if use_corr:
-                    e -= bx * gx_tmp[k] + by * gy_tmp[k]
-                if j == i and r == 0.0:
-                    diag_slot = numba.int64(k)
-                    diag += e
-                    cols[k] = i
-                    data[k] = 0.0
-                    continue
-                target = j
-                if kind[U(j)] == 2:
-                    target = owner[U(j)]
-                    bi -= e * dummy_offset[U(j)]
-                cols[k] = target
-                data[k] = e
-            data[diag_slot] += diag
-            rhs[i] = bi
-        elif wall_extrapolated:  # wall row: p_i = sum_f W (p_f + f . r_if) / sum_f W (Adami et al. 2012)
-            sw = 0.0
-            for k in range(U(lo), U(hi)):
-                if kind[U(indices[k])] == 0:
-                    sw += w[k]
-            if sw <= 0.0:
-                degenerate[i] = True
-                _fixed_row(i, lo, hi, diag_dirichlet, 0.0, cols, data, rhs)
-                continue
-            inv = diag_dirichlet / sw
-            fx = wall_force[i, 0]
-            fy = wall_force[i, 1]
-            b = 0.0
-            for k in range(U(lo), U(hi)):
-                j = indices[k]
-                cols[k] = j if kind[U(j)] != 2 else i
-                data[k] = 0.0
-                if kind[U(j)] == 0:
-                    data[k] = -inv * w[k]
-                    b += inv * w[k] * (fx * xij[k] + fy * yij[k])
-                if j == i:
-                    data[k] = diag_dirichlet
-            rhs[i] = b
-        else:  # wall row, eq. (16): the SFDI normal derivative over fluid and wall neighbours
-            if not sfdi_row(i, lo, hi, indices, xij, yij, rij, w, dmin, gx_tmp, gy_tmp, is_dummy):
-                degenerate[i] = True
-                _fixed_row(i, lo, hi, diag_dirichlet, 0.0, cols, data, rhs)
-                continue
-            nx = normal[i, 0]
-            ny = normal[i, 1]
-            for k in range(U(lo), U(hi)):
-                j = indices[k]
-                cols[k] = j if kind[U(j)] != 2 else i
-                data[k] = -inv_h * (nx * gx_tmp[k] + ny * gy_tmp[k])
-            rhs[i] = -inv_h * wall_rhs[i]
+        elif kind[i] == 0:
+            _interior_row(i, lo, hi, indices, xij, yij, rij, w, dwdr, kind, owner, volume, eta2, source,
+                          dummy_offset, dmin, corrected_rows[i], gx_tmp, gy_tmp, data, cols, rhs)
+        elif wall_extrapolated:
+            _extrapolated_wall_row(i, lo, hi, indices, xij, yij, w, kind, diag_dirichlet, wall_force, data, cols,
+                                   rhs, degenerate)
+        else:
+            _neumann_wall_row(i, lo, hi, indices, xij, yij, rij, w, kind, normal, wall_rhs, inv_h, dmin,
+                              diag_dirichlet, is_dummy, gx_tmp, gy_tmp, data, cols, rhs, degenerate)
+
+
+def _corrected(n_unknowns: int, near_surface: np.ndarray | None) -> np.ndarray:
+    """``corrected``: every interior row gets the first-order correction."""
+    return np.ones(n_unknowns, dtype=np.bool_)
+
+
+def _corrected_near_surface(n_unknowns: int, near_surface: np.ndarray | None) -> np.ndarray:
+    """``corrected_near_surface``: only rows whose support reaches a surface particle."""
+    rows = np.zeros(n_unknowns, dtype=np.bool_)
+    if near_surface is not None:
+        rows[:near_surface.shape[0]] = near_surface
+    return rows
+
+
+def _shao_lo(n_unknowns: int, near_surface: np.ndarray | None) -> np.ndarray:
+    """``shao_lo``: eq. (15) as published, no row corrected."""
+    return np.zeros(n_unknowns, dtype=np.bool_)
+
+
+#: ``solver.ppe.laplacian``: which interior rows of eq. (15) get the first-order correction,
+#: ``rows(n_unknowns, near_surface) -> (n_unknowns,) bool``
+LAPLACIANS = Registry("Laplacian", "solver.ppe.laplacian")
+LAPLACIANS.add("corrected", _corrected)
+LAPLACIANS.add("corrected_near_surface", _corrected_near_surface)
+LAPLACIANS.add("shao_lo", _shao_lo)
 
 
 class PressureSolver:
     """Assembles and solves the PPE of one step; the linear solver (:mod:`isph.solver.linear_solvers`)
     keeps its AMG hierarchy and the previous pressure serves as warm start."""
 
-    def __init__(self, rtol: float = 1e-8, max_iterations: int = 200, method: str = "bicgstab",
-                 preconditioner: str = "amg", laplacian: str = "corrected", reuse_steps: int = 10,
-                 wall_rows: str = "extrapolated", backend: str = "compiled", amg_method: str = "ruge_stuben",
-                 sweeps: int = 1):
+    def __init__(self, linear: LinearSolver, laplacian: str = "corrected", rtol: float = 1e-8,
+                 max_iterations: int = 200):
         self.laplacian = laplacian
-        self.wall_rows = wall_rows
+        self.corrected_rows = LAPLACIANS.get(laplacian)
         self.rtol = rtol
         self.max_iterations = max_iterations
-        self.linear = make_linear_solver(backend, method, preconditioner, amg_method, rtol, max_iterations,
-                                         reuse_steps, sweeps)
+        self.linear = linear
+
+    @classmethod
+    def build(cls, section) -> "PressureSolver":
+        """The PPE of a ``solver.ppe`` section."""
+        return cls(linear_solver(section), section.laplacian, section.rtol, section.max_iterations)
 
     def new_step(self) -> None:
         """Age the kept AMG hierarchy by one time step."""
@@ -189,37 +241,27 @@ class PressureSolver:
         """Rebuild the kept hierarchy from :meth:`state` (the set-up is deterministic)."""
         self.linear.restore(state)
 
-    def assemble(self, stencil: Stencil, kind, owner, dirichlet, p_dirichlet, source, normal, wall_rhs,
-                 dummy_offset, n_unknowns: int, near_surface=None, wall_force=None):
+    def assemble(self, stencil: Stencil, kind, owner, dirichlet, p_dirichlet, source, normal, wall: WallTerms,
+                 n_unknowns: int, near_surface=None):
         """Return (A, b, degenerate_walls).
 
-        ``dirichlet`` and ``p_dirichlet`` (the imposed values), ``source`` and ``wall_rhs`` have
-        n_unknowns entries; ``dummy_offset`` (N,) holds c_d = p_d - p_w(d) for dummies;
-        ``wall_force`` (n_unknowns, 2) holds rho0 (g - a_w) at wall rows (``wall_rows="extrapolated"``).
+        ``dirichlet`` and ``p_dirichlet`` (the imposed values) and ``source`` have n_unknowns entries;
+        ``wall`` holds what the boundary model gives the wall rows (isph.solver.walls.WallTerms).
         """
-        if wall_force is None:
-            wall_force = np.zeros((n_unknowns, 2))
         nl = stencil.neighbours
         nnz = int(nl.offsets[n_unknowns])
         data = np.empty(nnz)
         cols = np.empty(nnz, dtype=np.int32)
         rhs = np.empty(n_unknowns)
         degenerate = np.zeros(n_unknowns, dtype=np.bool_)
-        if self.laplacian == "corrected":
-            corrected_rows = np.ones(n_unknowns, dtype=np.bool_)
-        elif self.laplacian == "corrected_near_surface" and near_surface is not None:
-            corrected_rows = np.zeros(n_unknowns, dtype=np.bool_)
-            corrected_rows[:near_surface.shape[0]] = near_surface
-        else:
-            corrected_rows = np.zeros(n_unknowns, dtype=np.bool_)
+        corrected_rows = self.corrected_rows(n_unknowns, near_surface)
         gx_tmp = np.empty(nnz)
         gy_tmp = np.empty(nnz)
         h = stencil.h
         _assemble(nl.offsets, nl.indices, nl.xij, nl.yij, nl.rij, stencil.w, stencil.dwdr, kind, owner,
-                  dirichlet, p_dirichlet, stencil.volume, ETA2_OVER_H2 * h * h, source, normal, wall_rhs,
-                  dummy_offset, 1.0 / h, SFDI_MIN_DETERMINANT, n_unknowns, 1.0 / (h * h), corrected_rows,
-                  kind == _DUMMY, self.wall_rows == "extrapolated", wall_force, gx_tmp, gy_tmp, data, cols, rhs,
-                  degenerate)
+                  dirichlet, p_dirichlet, stencil.volume, ETA2_OVER_H2 * h * h, source, normal, wall.wall_rhs,
+                  wall.offset, 1.0 / h, SFDI_MIN_DETERMINANT, n_unknowns, 1.0 / (h * h), corrected_rows,
+                  kind == _DUMMY, wall.extrapolated, wall.wall_force, gx_tmp, gy_tmp, data, cols, rhs, degenerate)
         # rows keep the duplicate entries of dummies mapped to their owners: the compiled solver
         # and scipy's products sum them as they go; an AMG set-up gets a summed copy
         A = sp.csr_matrix((data, cols, nl.offsets[:n_unknowns + 1]), shape=(n_unknowns, n_unknowns))

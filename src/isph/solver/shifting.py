@@ -21,6 +21,7 @@ import numpy as np
 
 from ..operators.base import GradientOperator
 from ..operators.stencil import Stencil
+from ..registry import Registry
 
 #: unsigned indices in the pair loops: Numba then skips its negative-index wrap-around test
 U = numba.uint64
@@ -43,6 +44,22 @@ def _concentration_gradient(offsets, indices, xij, yij, rij, w, dwdr, volume, w_
         out[i, 1] = gy
 
 
+def _local_speed(speed: np.ndarray) -> np.ndarray:
+    """``local``: |u_i| (Lind et al. 2012)."""
+    return speed
+
+
+def _max_speed(speed: np.ndarray) -> np.ndarray:
+    """``max``: one diffusion coefficient, from the largest speed (Xu et al. 2009)."""
+    return np.full(speed.shape[0], speed.max()) if speed.shape[0] else speed
+
+
+#: ``solver.shifting.speed``: the velocity scale U in D = A h U dt, ``rule(|u| (n_fluid,)) -> (n_fluid,)``
+SHIFTING_SPEEDS = Registry("shifting speed", "solver.shifting.speed")
+SHIFTING_SPEEDS.add("local", _local_speed)
+SHIFTING_SPEEDS.add("max", _max_speed)
+
+
 def shift_particles(stencil: Stencil, x: np.ndarray, u: np.ndarray, surface: np.ndarray, grad_op: GradientOperator,
                     dt: float, dx: float, coefficient: float = 2.0, max_shift: float = 0.2,
                     speed_scale: str = "local", correct_velocity: bool = True) -> tuple[float, float]:
@@ -57,9 +74,7 @@ def shift_particles(stencil: Stencil, x: np.ndarray, u: np.ndarray, surface: np.
     grad_c = np.empty((nf, 2))
     _concentration_gradient(nl.offsets, nl.indices, nl.xij, nl.yij, nl.rij, stencil.w, stencil.dwdr,
                             stencil.volume, w_dx, nf, grad_c)
-    speed = np.sqrt((u[:nf] ** 2).sum(axis=1))
-    if speed_scale == "max" and nf:  # Xu et al. (2009): one diffusion coefficient, from the largest speed
-        speed = np.full(nf, speed.max())
+    speed = SHIFTING_SPEEDS.get(speed_scale)(np.sqrt((u[:nf] ** 2).sum(axis=1)))
     dr = -(coefficient * stencil.h * dt) * speed[:, None] * grad_c
     if surface.any():
         g = grad_c[surface]
@@ -80,3 +95,45 @@ def shift_particles(stencil: Stencil, x: np.ndarray, u: np.ndarray, surface: np.
     if not nf:
         return 0.0, 0.0
     return float(min(length.max(), cap) / dx), float(np.minimum(length, cap).mean() / dx)
+
+
+class Shifting:
+    """Interface of the shifting family (``solver.shifting``): ``shift(stencil, ps, surface, grad, dt)``
+    moves the fluid in place and returns the largest and mean shift in dx. ``enabled = false`` selects
+    the no-op ``off``; ``true`` selects ``lind``."""
+
+    name = ""
+
+    def __init__(self, section, constants):
+        pass
+
+    @staticmethod
+    def build(section, constants) -> "Shifting":
+        return SHIFTING.get(SHIFTING_SWITCH[section.enabled])(section, constants)
+
+    def shift(self, stencil: Stencil, ps, surface: np.ndarray, grad: GradientOperator,
+              dt: float) -> tuple[float, float]:
+        return 0.0, 0.0
+
+
+class LindShifting(Shifting):
+    """Lind et al. (2012) with the speed scale of ``solver.shifting.speed`` (docs/method.md §9.1)."""
+
+    def __init__(self, section, constants):
+        self.coefficient, self.max_shift = section.coefficient, section.max_shift
+        self.speed = section.speed
+        self.velocity_correction = section.velocity_correction
+        self.dx = constants.dx
+        SHIFTING_SPEEDS.get(self.speed)  # an unknown speed fails here, not in the first step
+
+    def shift(self, stencil, ps, surface, grad, dt):
+        return shift_particles(stencil, ps.x, ps.u, surface, grad, dt, self.dx, self.coefficient, self.max_shift,
+                               self.speed, self.velocity_correction)
+
+
+#: the shifting family: ``off`` is the no-op (``solver.shifting.enabled = false``)
+SHIFTING = Registry("shifting model", "solver.shifting.enabled")
+SHIFTING.add("lind", LindShifting)
+SHIFTING.add("off", Shifting)
+#: ``solver.shifting.enabled`` -> the SHIFTING name it selects
+SHIFTING_SWITCH = {True: "lind", False: "off"}

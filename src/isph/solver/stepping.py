@@ -19,29 +19,22 @@ from __future__ import annotations
 import time
 from collections import defaultdict
 from contextlib import contextmanager
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 
 from ..operators import GradientScheme, Stencil, get_scheme
-from ..operators.sums import consistent_divergence, divergence, kernel_sum, viscous_acceleration
-from ..sph.kernels import Kernel, get_kernel
+from ..operators.sums import kernel_sum
 from ..sph.particles import ParticleSet
-from .collisions import collide
-from .free_surface import make_detector, near_surface, reference_number_density, surface_pressure
+from .collisions import Collisions
+from .constants import Constants
+from .free_surface import SurfaceReport, SurfaceRule, near_surface
+from .prediction import PREDICTORS, Predictor
 from .pressure import PressureSolver, SolveReport
-from .shifting import shift_particles
+from .shifting import Shifting
+from .source import PPESource
 from .tension import TensionRelease
-from .walls import (
-    divergence_velocity,
-    dry_walls,
-    dummy_pressure_offset,
-    fill_dummy_pressure,
-    keep_off_walls,
-    pressure_stencil,
-    wall_fluid_reference,
-    wall_neumann_rhs,
-)
+from .walls import BOUNDARY_MODELS, BoundaryModel
 
 #: a fluid particle with fewer neighbours than this (any kind, within the kernel support) is spray
 #: for the time-step control: an isolated drop in ballistic flight (a full support holds about 21)
@@ -63,90 +56,50 @@ class StageTimer:
             self.seconds[stage] += time.perf_counter() - t0
 
 
+def _constant(name: str) -> property:
+    return property(lambda self: getattr(self.constants, name), doc=f"constants.{name}")
+
+
 @dataclass
 class Model:
-    """Everything a step needs besides the particles: constants and the chosen strategies."""
+    """Everything a step needs besides the particles: the run's constants and one plug-in object per
+    method family, each built from its own case section (docs/plugins.md)."""
 
-    rho0: float
-    nu: float
-    gravity: np.ndarray
-    dx: float
-    h: float
-    kernel: Kernel
-    scheme: GradientScheme
-    detector: object
-    pressure: PressureSolver
-    alpha: float
-    blend: str
-    surface_pressure: str = "extrapolated"
-    density_invariance: str = "interior"
-    wet_fraction: float = 0.5
-    wall_clearance: float = 0.25
-    divergence_velocity: str = "free_slip"
-    wall_pressure: str = "extrapolated"
-    shifting: bool = True
-    shifting_coefficient: float = 2.0
-    max_shift: float = 0.2
-    shifting_speed: str = "max"
-    shifting_velocity_correction: bool = False
-    collisions: bool = True
-    tension_passes: int = 2
-    tension_release: str = "carry"
-    divergence: str = "sph"
-    tension_tolerance: float = 1.0  # rho0 |g| dx
-    viscous_positions: str = "intermediate"
-    collision_distance: float = 0.8
-    collision_interior_distance: float = 0.5
-    restitution: float = 0.2
-    n0: float = field(init=False)
-    rho_ref: float = field(init=False)
-    wall_fluid_reference: float = field(init=False)
-    tension: TensionRelease = field(init=False)
+    constants: Constants
+    scheme: GradientScheme  # solver.scheme (isph.operators)
+    predictor: Predictor  # solver.viscous_positions
+    boundary: BoundaryModel  # solver.walls
+    surface: SurfaceRule  # solver.free_surface: detector and Dirichlet value
+    source: PPESource  # solver.ppe: the right side of eq. (11)
+    pressure: PressureSolver  # solver.ppe: Laplacian, assembly and linear solver
+    tension: TensionRelease  # solver.free_surface.tension_*
+    shifting: Shifting  # solver.shifting
+    collisions: Collisions  # solver.collisions
 
-    def __post_init__(self):
-        self.gravity = np.asarray(self.gravity, dtype=np.float64)
-        self.n0 = reference_number_density(self.kernel, self.dx, self.h)
-        self.rho_ref = self.rho0 * self.dx * self.dx * self.n0
-        self.wall_fluid_reference = wall_fluid_reference(self.kernel, self.dx, self.h)
-        self.tension = TensionRelease(self.tension_release, self.tension_passes, self.tension_tolerance * self.rho0
-                                      * float(np.linalg.norm(self.gravity)) * self.dx)
+    rho0 = _constant("rho0")
+    nu = _constant("nu")
+    gravity = _constant("gravity")
+    dx = _constant("dx")
+    h = _constant("h")
+    kernel = _constant("kernel")
+    n0 = _constant("n0")
+    rho_ref = _constant("rho_ref")
 
     @classmethod
     def from_case(cls, case) -> "Model":
-        res, sol = case.resolution, case.solver
-        fs, ppe = sol.free_surface, sol.ppe
+        sol = case.solver
+        c = Constants.from_case(case)
         return cls(
-            rho0=case.physics.rho0, nu=case.physics.nu, gravity=np.array(case.physics.gravity),
-            dx=res.dx, h=res.dx * res.h_over_dx, kernel=get_kernel(res.kernel), scheme=get_scheme(sol.scheme),
-            detector=make_detector(fs.detector, fs.beta1, fs.beta2, fs.a_f, fs.d_c),
-            pressure=PressureSolver(ppe.rtol, ppe.max_iterations, ppe.solver, ppe.preconditioner, ppe.laplacian,
-                                    ppe.amg_reuse, sol.walls.pressure, ppe.backend, ppe.amg, ppe.smoothing_sweeps),
-            alpha=ppe.alpha, blend=ppe.blend, surface_pressure=fs.pressure,
-            density_invariance=ppe.density_invariance, wet_fraction=sol.walls.wet_fraction,
-            wall_clearance=sol.walls.clearance, wall_pressure=sol.walls.pressure,
-            divergence_velocity=sol.walls.divergence_velocity,
-            shifting=sol.shifting.enabled,
-            shifting_coefficient=sol.shifting.coefficient, max_shift=sol.shifting.max_shift,
-            shifting_speed=sol.shifting.speed, shifting_velocity_correction=sol.shifting.velocity_correction,
-            collisions=sol.collisions.enabled,
-            collision_distance=sol.collisions.distance, tension_passes=fs.tension_passes,
-            collision_interior_distance=sol.collisions.interior_distance,
-            tension_release=fs.tension_release, tension_tolerance=fs.tension_tolerance, divergence=ppe.divergence,
-            restitution=sol.collisions.restitution, viscous_positions=sol.viscous_positions,
+            constants=c, scheme=get_scheme(sol.scheme), predictor=PREDICTORS.get(sol.viscous_positions)(),
+            boundary=BOUNDARY_MODELS.get(sol.walls.pressure)(sol.walls, c),
+            surface=SurfaceRule(sol.free_surface, c), source=PPESource(sol.ppe, c),
+            pressure=PressureSolver.build(sol.ppe), tension=TensionRelease.build(sol.free_surface, c),
+            shifting=Shifting.build(sol.shifting, c), collisions=Collisions.build(sol.collisions, c),
         )
 
     def ppe_source(self, div_u: np.ndarray, rho_star: np.ndarray, dt: float, truncated: np.ndarray) -> np.ndarray:
-        """Right side of eq. (11): blended divergence-free and density-invariance sources.
-
-        With ``density_invariance="interior"`` the density-invariance term is left out where
-        the kernel support is ``truncated`` by the free surface (see free_surface.near_surface).
-        """
-        df = self.rho0 * div_u / dt
-        di = self.rho0 * (1.0 - rho_star / self.rho_ref) / (dt * dt)
-        if self.density_invariance == "interior":
-            di = np.where(truncated, 0.0, di)
-        w_df = 1.0 - self.alpha if self.blend == "convex" else 1.0
-        return w_df * df + self.alpha * di
+        """Right side of eq. (11) (:class:`isph.solver.source.PPESource`)."""
+        return self.source(div_u, rho_star, dt, truncated)
 
 
 @dataclass(frozen=True)
@@ -169,6 +122,20 @@ class StepReport:
     shift_mean: float = 0.0  # mean particle shift, in dx
 
 
+@dataclass
+class _Projection:
+    """What the stages of one step hand on to each other."""
+
+    st: Stencil  # stencil at r*
+    st_p: Stencil  # the pressure stencil: dry walls are air
+    u_star: np.ndarray
+    rho_star: np.ndarray
+    div_u: np.ndarray
+    surface: SurfaceReport
+    dry: np.ndarray
+    dirichlet: np.ndarray | None = None  # (n_unknowns,) rows with an imposed pressure, set by the assembly
+
+
 def step(ps: ParticleSet, model: Model, dt: float, timer: StageTimer, tau: float | None = None) -> StepReport:
     """Advance the particles by one projection step of length dt, in place.
 
@@ -180,56 +147,56 @@ def step(ps: ParticleSet, model: Model, dt: float, timer: StageTimer, tau: float
     pressure of the flow at that time, like that of any other step.
     """
     dt_p = tau if tau is not None and tau > dt else dt
-    nf, nu_ = ps.n_fluid, ps.n_unknowns
+    u_n = ps.u[:ps.n_fluid].copy()
+    pr = _predict(ps, model, dt_p, timer)
+    p, grad, released, carried, solve_info = _pressure(ps, model, pr, dt_p, timer)
+    with timer("operators"):
+        n_collided, shift, n_guarded, behind = _update(ps, model, pr, p, grad, u_n, dt, dt_p, released, carried)
+    return _report(ps, model, pr, grad, solve_info, released, n_collided, shift, n_guarded, behind)
+
+
+def _predict(ps: ParticleSet, model: Model, dt_p: float, timer: StageTimer) -> _Projection:
+    """Steps 1-3: u*, r*, rho*, the wet/dry walls, div u* and the free surface."""
+    nf = ps.n_fluid
     volume = ps.m / model.rho0
-    u_n = ps.u[:nf].copy()
-    u_star = ps.u.copy()
-    x_star = ps.x.copy()
-    if model.viscous_positions == "current":  # eq. (14) at r_n, as the paper orders the step
-        with timer("neighbours"):
-            st_n = Stencil.build(ps.x, volume, model.h, model.kernel)
-        with timer("operators"):
-            visc = viscous_acceleration(st_n, ps.u, model.nu, nf)
-            u_star[:nf] = u_n + (model.gravity[None, :] + visc) * dt_p
-            x_star[:nf] += u_star[:nf] * dt_p
-        with timer("neighbours"):
-            st = Stencil.build(x_star, volume, model.h, model.kernel)
-    else:  # eq. (14) on the neighbour list at r* = r_n + (u_n + g dt) dt: one search per step
-        x_star[:nf] += (u_n + model.gravity[None, :] * dt_p) * dt_p
-        with timer("neighbours"):
-            st = Stencil.build(x_star, volume, model.h, model.kernel)
-        with timer("operators"):
-            visc = viscous_acceleration(st, ps.u, model.nu, nf)
-            u_star[:nf] = u_n + (model.gravity[None, :] + visc) * dt_p
-            x_star[:nf] += visc * dt_p * dt_p
+    st, u_star, _ = model.predictor.predict(ps, model.constants, volume, dt_p, timer)
     with timer("operators"):
         rho_star = kernel_sum(st, ps.m, nf)
-        dry = dry_walls(st, ps, model.wall_fluid_reference, model.wet_fraction, model.n0)
-        u_div = divergence_velocity(st, ps, u_star, model.gravity, dt_p, model.divergence_velocity, dry)
+        dry = model.boundary.dry(st, ps, model.n0)
+        u_div = model.boundary.divergence_velocity(st, ps, u_star, model.gravity, dt_p, dry)
         # dry walls count as air: no neighbours in the divergence (a surge running over a dry,
         # resting bed would otherwise read the bed as a velocity jump), nor for the detector
         # (the toe of a surge over a dry bed is a surface particle)
-        st_dry = pressure_stencil(st, ps, dry)
-        div_u = consistent_divergence(st_dry, u_div, nf)[0] if model.divergence == "consistent" else \
-            divergence(st_dry, u_div, nf)
+        st_dry = model.boundary.pressure_stencil(st, ps, dry)
+        div_u = model.source.divergence(st_dry, u_div, nf)
     with timer("free_surface"):
-        surface = model.detector.detect(st_dry, nf, model.n0, model.dx)
-    st_p = st_dry  # the PPE and the pressure gradient see dry walls as air too
+        surface = model.surface.detect(st_dry, nf, model.n0)
+    # the PPE and the pressure gradient see dry walls as air too
+    return _Projection(st, st_dry, u_star, rho_star, div_u, surface, dry)
+
+
+def _assemble(ps: ParticleSet, model: Model, pr: _Projection, dt_p: float):
+    """Step 4's system: Dirichlet rows (surface, dry walls), eq. (11)'s source, the boundary model's wall
+    rows; the carried tension release imposed. Returns (A, b, dirichlet, degenerate, truncated, wall)."""
+    nf, nu_ = ps.n_fluid, ps.n_unknowns
+    dirichlet = np.concatenate([pr.surface.flags, pr.dry])
+    p_dirichlet = np.zeros(nu_)
+    p_dirichlet[:nf] = model.surface.dirichlet(pr.surface, ps.grad_p[:nf])
+    source = np.zeros(nu_)
+    truncated = near_surface(pr.st, pr.surface.flags)
+    source[:nf] = model.source(pr.div_u, pr.rho_star, dt_p, truncated)
+    wall = model.boundary.terms(ps, model.gravity, model.rho0)
+    A, b, degenerate = model.pressure.assemble(pr.st_p, ps.kind, ps.owner, dirichlet, p_dirichlet, source,
+                                               ps.normal, wall, nu_, truncated)
+    return A, b, dirichlet, degenerate, truncated, wall
+
+
+def _pressure(ps: ParticleSet, model: Model, pr: _Projection, dt_p: float, timer: StageTimer):
+    """Steps 4-5: assemble and solve the PPE with the tension release; the pressure field (dummies
+    filled) and its gradient. Returns (p, gradient operator, released, carried, (report, solves, its))."""
+    nf = ps.n_fluid
     with timer("ppe_assembly"):
-        dirichlet = np.concatenate([surface.flags, dry])
-        p_dirichlet = np.zeros(nu_)
-        p_dirichlet[:nf] = surface_pressure(surface, ps.grad_p[:nf], model.dx, model.surface_pressure,
-                                              model.rho0 * float(np.linalg.norm(model.gravity)) * model.dx)
-        source = np.zeros(nu_)
-        truncated = near_surface(st, surface.flags)
-        source[:nf] = model.ppe_source(div_u, rho_star, dt_p, truncated)
-        wall_rhs = np.zeros(nu_)
-        wall_rhs[nf:] = wall_neumann_rhs(ps, model.gravity, model.rho0)
-        offset = dummy_pressure_offset(ps, model.gravity, model.rho0)
-        wall_force = np.zeros((nu_, 2))
-        wall_force[nf:] = model.rho0 * (model.gravity[None, :] - ps.a_wall[ps.wall])
-        A, b, degenerate = model.pressure.assemble(st_p, ps.kind, ps.owner, dirichlet, p_dirichlet, source,
-                                                   ps.normal, wall_rhs, offset, nu_, truncated, wall_force)
+        A, b, dirichlet, degenerate, truncated, wall = _assemble(ps, model, pr, dt_p)
         # fluid next to the surface that may be released from tension (isph.solver.tension)
         candidates = truncated & ~dirichlet[:nf]
         diag = 1.0 / (model.h * model.h)
@@ -242,45 +209,52 @@ def step(ps: ParticleSet, model: Model, dt: float, timer: StageTimer, tau: float
 
     with timer("ppe_solve"):
         model.pressure.new_step()
-        p_unk, report = solve(A, b, ps.p[:nu_])
+        p_unk, report = solve(A, b, ps.p[:ps.n_unknowns])
         # no tension next to the surface: the passes of the tension release (isph.solver.tension)
         p_unk, released, more, more_its, last = model.tension.apply(A, b, p_unk, candidates, released, diag, solve)
-    n_solves, n_iterations = 1 + more, report.iterations + more_its
-    report = last or report
+    solve_info = (last or report, 1 + more, report.iterations + more_its)
     carried = model.tension.finish(released, p_unk)
     with timer("operators"):
         p = np.empty(ps.n)
-        p[:nu_] = p_unk
-        fill_dummy_pressure(p, ps, offset)
-        grad = model.scheme.prepare(st_p, nf)
-        grad_p = grad.gradient(p)
-        if dt_p == dt:
-            u_new = u_star[:nf] - (dt / model.rho0) * grad_p
-        else:  # a shortened step: the full step's accelerations, over dt
-            u_new = u_n + (dt / dt_p) * (u_star[:nf] - u_n) - (dt / model.rho0) * grad_p
-        n_collided = 0
-        if model.collisions:
-            n_collided = collide(st_p, u_new, nf, model.dx, model.collision_distance, model.restitution,
-                                 dirichlet[:nf] | released, model.collision_interior_distance)
-        ps.x[:nf] += 0.5 * (u_n + u_new) * dt
-        ps.u[:nf] = u_new
-        shift_max = shift_mean = 0.0
-        if model.shifting:
-            shift_max, shift_mean = shift_particles(st, ps.x, ps.u, surface.flags, grad, dt, model.dx,
-                                                    model.shifting_coefficient, model.max_shift,
-                                                    model.shifting_speed, model.shifting_velocity_correction)
-        n_guarded, behind = keep_off_walls(st, ps, model.dx, model.wall_clearance * model.dx)
-        ps.p[:] = p
-        ps.rho[:nf] = rho_star
-        ps.grad_p[:nf] = grad_p
-        ps.free_surface[:] = False
-        ps.free_surface[:nf] = surface.flags
-        ps.released[:] = False
-        ps.released[:nf] = carried
+        p[:ps.n_unknowns] = p_unk
+        model.boundary.fill_dummy_pressure(p, ps, wall.offset)
+        grad = model.scheme.prepare(pr.st_p, nf)
+    pr.dirichlet = dirichlet
+    return p, grad, released, carried, solve_info
+
+
+def _update(ps: ParticleSet, model: Model, pr: _Projection, p, grad, u_n, dt: float, dt_p: float, released,
+            carried):
+    """Steps 6-7: correction, collisions, positions, shifting, the wall guard; the new state stored."""
+    nf = ps.n_fluid
+    grad_p = grad.gradient(p)
+    if dt_p == dt:
+        u_new = pr.u_star[:nf] - (dt / model.rho0) * grad_p
+    else:  # a shortened step: the full step's accelerations, over dt
+        u_new = u_n + (dt / dt_p) * (pr.u_star[:nf] - u_n) - (dt / model.rho0) * grad_p
+    n_collided = model.collisions.apply(pr.st_p, u_new, nf, pr.dirichlet[:nf] | released)
+    ps.x[:nf] += 0.5 * (u_n + u_new) * dt
+    ps.u[:nf] = u_new
+    shift = model.shifting.shift(pr.st, ps, pr.surface.flags, grad, dt)
+    n_guarded, behind = model.boundary.keep_off(pr.st, ps)
+    ps.p[:] = p
+    ps.rho[:nf] = pr.rho_star
+    ps.grad_p[:nf] = grad_p
+    ps.free_surface[:] = False
+    ps.free_surface[:nf] = pr.surface.flags
+    ps.released[:] = False
+    ps.released[:nf] = carried
+    return n_collided, shift, n_guarded, behind
+
+
+def _report(ps: ParticleSet, model: Model, pr: _Projection, grad, solve_info, released, n_collided, shift,
+            n_guarded, behind) -> StepReport:
+    nf = ps.n_fluid
+    report, n_solves, n_iterations = solve_info
     speeds = np.sqrt((ps.u[:nf] ** 2).sum(axis=1))
     speed = float(speeds.max()) if nf else 0.0
-    body = np.diff(st.neighbours.offsets[:nf + 1]) > SPRAY_NEIGHBOURS  # the count includes the particle itself
+    body = np.diff(pr.st.neighbours.offsets[:nf + 1]) > SPRAY_NEIGHBOURS  # the count includes the particle itself
     speed_body = float(speeds[body].max()) if body.any() else 0.0
-    return StepReport(report, int(np.count_nonzero(surface.flags)), grad.n_fallback, n_guarded, speed, n_solves,
-                      n_iterations, speed_body, behind, int(np.count_nonzero(released)), n_collided, shift_max,
-                      shift_mean)
+    return StepReport(report, int(np.count_nonzero(pr.surface.flags)), grad.n_fallback, n_guarded, speed, n_solves,
+                      n_iterations, speed_body, behind, int(np.count_nonzero(released)), n_collided, shift[0],
+                      shift[1])

@@ -28,21 +28,25 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..registry import Registry
 from .pressure import fix_rows, unconstrained_pressure
-
-TENSION_RELEASE_RULES = ("carry", "resolve")
 
 
 class TensionRelease:
-    """The active set of one step (``start``, ``pass_rows``, ``finish``)."""
+    """The active set of one step (``start``, ``apply``, ``finish``); the rules of
+    ``solver.free_surface.tension_release`` are its subclasses (:data:`TENSION_RELEASES`)."""
 
-    def __init__(self, rule: str = "carry", passes: int = 2, tolerance: float = 0.0):
-        if rule not in TENSION_RELEASE_RULES:
-            raise ValueError(f"unknown tension release rule {rule!r}; expected one of "
-                             f"{', '.join(TENSION_RELEASE_RULES)}")
-        self.rule = rule
+    name = ""
+
+    def __init__(self, passes: int = 2, tolerance: float = 0.0):
         self.passes = passes
         self.tolerance = tolerance  # Pa
+
+    @classmethod
+    def build(cls, section, constants) -> "TensionRelease":
+        """The rule of a ``solver.free_surface`` section (tolerance in rho0 |g| dx)."""
+        rule = TENSION_RELEASES.get(section.tension_release)
+        return rule(section.tension_passes, section.tension_tolerance * constants.rho0 * constants.g * constants.dx)
 
     def apply(self, A, b, p, candidates, released, diag, solve):
         """The passes after the first solve: release the new negatives and solve again while one is
@@ -67,20 +71,9 @@ class TensionRelease:
         return p, released, solves, iterations, report
 
     def start(self, A, b, candidates: np.ndarray, carried: np.ndarray, diag: float) -> np.ndarray:
-        """Impose p = 0 on the carried set (``carry``) before the first solve; returns the
-        released mask (n_fluid,). ``candidates``: fluid rows that may be released (near the
-        surface, not already Dirichlet)."""
-        released = np.zeros(candidates.shape[0], dtype=np.bool_)
-        self._kept_rows = np.zeros(0, dtype=np.int64)
-        if self.passes == 0 or self.rule == "resolve":
-            return released
-        released = carried[:candidates.shape[0]] & candidates
-        rows = np.flatnonzero(released)
-        self._kept_rows = rows
-        self._kept_A = A[rows]
-        self._kept_b = b[rows].copy()
-        fix_rows(A, b, rows, 0.0, diag)
-        return released
+        """Rows held at p = 0 before the first solve; returns the released mask (n_fluid,).
+        ``candidates``: fluid rows that may be released (near the surface, not already Dirichlet)."""
+        return np.zeros(candidates.shape[0], dtype=np.bool_)
 
     def new_negatives(self, p: np.ndarray, candidates: np.ndarray, released: np.ndarray) -> np.ndarray:
         """Rows to release after a solve: candidates not released yet with p < 0."""
@@ -91,9 +84,36 @@ class TensionRelease:
         fix_rows(A, b, rows, 0.0, diag)
 
     def finish(self, released: np.ndarray, p: np.ndarray) -> np.ndarray:
-        """The set to carry to the next step: this step's released particles less the carried
-        ones whose own row, with the solved neighbour pressures, asks for p > 0."""
-        if self.passes == 0 or self.rule == "resolve":
+        """The set to carry to the next step (none)."""
+        return np.zeros_like(released)
+
+
+class ResolveRelease(TensionRelease):
+    """``resolve``: every step starts with no particle released."""
+
+
+class CarryRelease(TensionRelease):
+    """``carry``: the previous step's released set is imposed in the first solve, less the particles
+    whose own row then asks for p > 0 (:meth:`finish`)."""
+
+    def start(self, A, b, candidates, carried, diag):
+        """Impose p = 0 on the carried set before the first solve."""
+        released = np.zeros(candidates.shape[0], dtype=np.bool_)
+        self._kept_rows = np.zeros(0, dtype=np.int64)
+        if self.passes == 0:
+            return released
+        released = carried[:candidates.shape[0]] & candidates
+        rows = np.flatnonzero(released)
+        self._kept_rows = rows
+        self._kept_A = A[rows]
+        self._kept_b = b[rows].copy()
+        fix_rows(A, b, rows, 0.0, diag)
+        return released
+
+    def finish(self, released, p):
+        """This step's released particles less the carried ones whose own row, with the solved
+        neighbour pressures, asks for p > 0."""
+        if self.passes == 0:
             return np.zeros_like(released)
         out = released.copy()
         rows = self._kept_rows
@@ -101,3 +121,9 @@ class TensionRelease:
             wanted = unconstrained_pressure(self._kept_A, self._kept_b, rows, p)
             out[rows[wanted > 0.0]] = False
         return out
+
+
+#: ``solver.free_surface.tension_release``: classes built with (passes, tolerance in Pa)
+TENSION_RELEASES = Registry("tension release rule", "solver.free_surface.tension_release")
+TENSION_RELEASES.add("carry", CarryRelease)
+TENSION_RELEASES.add("resolve", ResolveRelease)

@@ -12,11 +12,13 @@
 from __future__ import annotations
 
 import functools
+from dataclasses import dataclass
 
 import numba
 import numpy as np
 
 from ..operators.stencil import Stencil
+from ..registry import Registry
 from ..sph.particles import ParticleSet
 
 #: unsigned indices in the pair loops: Numba then skips its negative-index wrap-around test
@@ -256,19 +258,22 @@ def _fluid_average(offsets, indices, w, u, n_fluid, lo_row, hi_row, out):
             out[i - lo_row, 1] = u[i, 1]
 
 
-def divergence_velocity(stencil: Stencil, ps: ParticleSet, u_star: np.ndarray, gravity: np.ndarray, dt: float,
-                        mode: str, dry: np.ndarray | None = None) -> np.ndarray:
-    """Velocities for the divergence (eq. 13): fluid u*, and for wall and dummy particles
-
-    * ``wall``: u_b + g dt (docs/method.md §6.4, rule 1);
-    * ``free_slip``: normal component (u_b + g dt) . n as in rule 1, tangential component the
-      kernel average of the adjacent fluid's u*, so that fluid sliding over the wall lattice
-      sees no tangential velocity jump.
-    """
+def _wall_velocity(stencil: Stencil, ps: ParticleSet, u_star: np.ndarray, gravity: np.ndarray, dt: float,
+                   dry: np.ndarray | None = None) -> np.ndarray:
+    """``wall``: fluid u*, and u_b + g dt at wall and dummy particles (docs/method.md §6.4, rule 1)."""
     out = u_star.copy()
+    out[ps.n_fluid:] += gravity[None, :] * dt
+    return out
+
+
+def _free_slip_velocity(stencil: Stencil, ps: ParticleSet, u_star: np.ndarray, gravity: np.ndarray, dt: float,
+                        dry: np.ndarray | None = None) -> np.ndarray:
+    """``free_slip``: normal component (u_b + g dt) . n as in rule 1, tangential component the kernel
+    average of the adjacent fluid's u*, so that fluid sliding over the wall lattice sees no tangential
+    velocity jump; dry walls keep their own velocity."""
+    out = _wall_velocity(stencil, ps, u_star, gravity, dt)
     nf, nw = ps.n_fluid, ps.n_wall
-    out[nf:] += gravity[None, :] * dt
-    if mode == "wall" or nw == 0:
+    if nw == 0:
         return out
     nl = stencil.neighbours
     avg = np.empty((nw, 2))
@@ -283,3 +288,102 @@ def divergence_velocity(stencil: Stencil, ps: ParticleSet, u_star: np.ndarray, g
     d = ps.dummy
     out[d] = out[ps.owner[d]]
     return out
+
+
+#: ``solver.walls.divergence_velocity``: the wall and dummy velocities in the divergence (eq. 13),
+#: each ``rule(stencil, ps, u_star, gravity, dt, dry) -> (N, 2)``
+WALL_VELOCITIES = Registry("wall divergence velocity", "solver.walls.divergence_velocity")
+WALL_VELOCITIES.add("free_slip", _free_slip_velocity)
+WALL_VELOCITIES.add("wall", _wall_velocity)
+
+
+def divergence_velocity(stencil: Stencil, ps: ParticleSet, u_star: np.ndarray, gravity: np.ndarray, dt: float,
+                        mode: str, dry: np.ndarray | None = None) -> np.ndarray:
+    """Velocities for the divergence (eq. 13) by the rule registered as ``mode`` (:data:`WALL_VELOCITIES`)."""
+    return WALL_VELOCITIES.get(mode)(stencil, ps, u_star, gravity, dt, dry)
+
+
+# ------------------------------------------------------------------------------------------ boundary models
+
+
+@dataclass(frozen=True)
+class WallTerms:
+    """What a boundary model gives the PPE assembly (isph.solver.pressure): the wall rows' right sides,
+    c_d of the dummies, and the rule of the compiled wall rows."""
+
+    wall_rhs: np.ndarray  # (n_unknowns,) right side of eq. (16) at wall rows (zero where unused)
+    offset: np.ndarray  # (N,) c_d = p_d - p_w(d) at dummies
+    wall_force: np.ndarray  # (n_unknowns, 2) rho0 (g - a_w) at wall rows (zero where unused)
+    extrapolated: bool  # which compiled wall row: Adami's average (True) or eq. (16) (False)
+
+
+class BoundaryModel:
+    """Interface of ``solver.walls.pressure``: the wall rows of the PPE and the dummy pressure, the wet/dry
+    rule, the wall velocity in the divergence and the kinematic guard (docs/method.md §6; docs/plugins.md).
+
+    Built from the ``solver.walls`` section and the run's constants; subclasses choose the wall rows
+    (:meth:`terms`) and may replace any other rule.
+    """
+
+    name = ""
+    #: the compiled wall row (isph.solver.pressure): True = Adami's extrapolation, False = eq. (16)
+    extrapolated_rows = True
+
+    def __init__(self, section, constants):
+        self.wet_fraction = section.wet_fraction
+        self.clearance = section.clearance  # dx
+        self.dx = constants.dx
+        self.velocity = WALL_VELOCITIES.get(section.divergence_velocity)
+        #: sum_j W_ij over the fluid seen by a particle of a straight submerged wall (wall_fluid_reference)
+        self.wall_fluid_reference = wall_fluid_reference(constants.kernel, constants.dx, constants.h)
+
+    def dry(self, stencil: Stencil, ps: ParticleSet, n0: float) -> np.ndarray:
+        """(n_wall,) wall particles out of the water (:func:`dry_walls`)."""
+        return dry_walls(stencil, ps, self.wall_fluid_reference, self.wet_fraction, n0)
+
+    def divergence_velocity(self, stencil, ps, u_star, gravity, dt, dry) -> np.ndarray:
+        return self.velocity(stencil, ps, u_star, gravity, dt, dry)
+
+    def pressure_stencil(self, stencil: Stencil, ps: ParticleSet, dry: np.ndarray) -> Stencil:
+        return pressure_stencil(stencil, ps, dry)
+
+    def terms(self, ps: ParticleSet, gravity: np.ndarray, rho0: float) -> WallTerms:
+        raise NotImplementedError
+
+    def fill_dummy_pressure(self, p: np.ndarray, ps: ParticleSet, offset: np.ndarray) -> None:
+        fill_dummy_pressure(p, ps, offset)
+
+    def keep_off(self, stencil: Stencil, ps: ParticleSet) -> tuple[int, np.ndarray]:
+        """The kinematic no-penetration guard (:func:`keep_off_walls`) at ``clearance`` dx."""
+        return keep_off_walls(stencil, ps, self.dx, self.clearance * self.dx)
+
+
+class ExtrapolatedWalls(BoundaryModel):
+    """Wall rows p_w = the kernel average of the adjacent fluid pressure plus rho0 (g - a_w) . r
+    (Adami et al. 2012; docs/method.md §6.2)."""
+
+    extrapolated_rows = True
+
+    def terms(self, ps, gravity, rho0):
+        nf, nu_ = ps.n_fluid, ps.n_unknowns
+        wall_force = np.zeros((nu_, 2))
+        wall_force[nf:] = rho0 * (gravity[None, :] - ps.a_wall[ps.wall])
+        return WallTerms(np.zeros(nu_), dummy_pressure_offset(ps, gravity, rho0), wall_force, True)
+
+
+class NeumannWalls(BoundaryModel):
+    """Wall rows eq. (16), the SFDI normal derivative dp/dn = rho0 n . (g - a_w) (docs/method.md §6.2)."""
+
+    extrapolated_rows = False
+
+    def terms(self, ps, gravity, rho0):
+        nf, nu_ = ps.n_fluid, ps.n_unknowns
+        wall_rhs = np.zeros(nu_)
+        wall_rhs[nf:] = wall_neumann_rhs(ps, gravity, rho0)
+        return WallTerms(wall_rhs, dummy_pressure_offset(ps, gravity, rho0), np.zeros((nu_, 2)), False)
+
+
+#: ``solver.walls.pressure``: the boundary models
+BOUNDARY_MODELS = Registry("boundary model", "solver.walls.pressure")
+BOUNDARY_MODELS.add("neumann", NeumannWalls)
+BOUNDARY_MODELS.add("extrapolated", ExtrapolatedWalls)
