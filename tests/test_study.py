@@ -31,9 +31,9 @@ def _isph(*argv, **kw):
 def test_grid_expands_to_every_scheme_and_resolution_with_readable_run_ids():
     study = load_study("impact_pressure")
     ids = [r.run_id for r in study.runs]
-    assert len(ids) == len(set(ids)) == 20  # 16, and 4 with the paper's boundary rules at dx = 0.01
+    assert len(ids) == len(set(ids)) == 21  # 16, and 5 with the paper's boundary rules
     assert "zhou_dam_break-c1ki-dx0.01" in ids and "zhou_dam_break-sph-dx0.03" in ids
-    assert "zhou_dam_break-sph-dx0.01-paper_rules" in ids
+    assert "zhou_dam_break-sph-dx0.02-paper_rules" in ids and "zhou_dam_break-c1ki-dx0.01-paper_rules" in ids
     cases = resolve_cases(study)
     assert cases["zhou_dam_break-mls-dx0.02"].solver.scheme == "mls"
     assert cases["zhou_dam_break-mls-dx0.02"].resolution.dx == 0.02
