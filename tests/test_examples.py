@@ -1,6 +1,7 @@
 """The examples in examples/ run (quick versions) and print what they promise; the public API is what
 `import isph` gives."""
 
+import json
 import subprocess
 import sys
 from pathlib import Path
@@ -31,6 +32,9 @@ def test_the_custom_probe_example_gets_the_particles_after_every_step(tmp_path):
     out = _run("custom_probe.py", str(tmp_path / "run"), "--quick")
     steps = int(out.split(" steps;")[0])
     assert steps > 100 and "kinetic energy" in out
+    # the loop of sim.step() finished the run as `isph run` does: its summary says so
+    summary = json.loads((tmp_path / "run" / "summary.json").read_text())
+    assert summary["status"] == "completed" and summary["steps"] == steps
 
 
 def test_the_sweep_example_runs_every_combination(tmp_path):

@@ -42,10 +42,11 @@ _os.environ.setdefault("MKL_NUM_THREADS", "1")
 from ._version import __version__  # noqa: E402
 
 #: the public API (isph.api), imported on first use so that `import isph` and `isph --help` stay light
-__all__ = ["load_case", "case_from_dict", "builtin_cases", "run", "open_run", "RunResult", "CaseError",
-           "SimulationError", "RunDirectoryError", "__version__"]
+__all__ = ["load_case", "case_from_dict", "builtin_cases", "run", "Simulation", "Callback", "open_run", "RunResult",
+           "CaseError", "SimulationError", "CallbackError", "RunDirectoryError", "__version__"]
 _API = {"load_case": "api", "case_from_dict": "api", "builtin_cases": "api", "run": "api", "open_run": "api",
-        "RunResult": "api", "CaseError": "setup.config", "SimulationError": "errors",
+        "RunResult": "api", "Simulation": "runtime.simulation", "Callback": "runtime.callbacks",
+        "CaseError": "setup.config", "SimulationError": "errors", "CallbackError": "runtime.callbacks",
         "RunDirectoryError": "runtime.rundir"}
 
 

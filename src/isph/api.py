@@ -9,8 +9,15 @@
     t, mesh = result.snapshot(-1)   # the last frame, as a meshio mesh
 
 A run writes the same directory `isph run` writes (docs/outputs.md); :func:`open_run` reads one
-back, finished or still running. ``callback(state, particles, report)`` is called after every step
-with the run loop's state, the particle set and the step's report (read them; do not modify them).
+back, finished or still running. To watch or step a run, use a :class:`~isph.runtime.simulation.Simulation`
+(``isph.Simulation``) and callbacks (the protocol: :mod:`isph.runtime.callbacks`)::
+
+    def energy(sim, report):                      # after every step: sim.particles, sim.t, the StepReport
+        print(sim.t, 0.5 * (sim.particles.m * (sim.particles.u ** 2).sum(axis=1)).sum())
+
+    with isph.Simulation(case, "runs/b", callbacks=[energy]) as sim:
+        while not sim.done:                       # the same run as sim.run() or `isph run`
+            sim.step()
 """
 
 from __future__ import annotations
@@ -79,18 +86,21 @@ def open_run(run_dir: str | Path) -> RunResult:
 
 
 def run(case, out_dir: str | Path, *, progress: bool = False, overwrite: bool = False, resume: bool = False,
-        callback: Callable | None = None) -> RunResult:
+        callbacks: Sequence = (), callback: Callable | None = None) -> RunResult:
     """Run ``case`` (a :class:`~isph.setup.config.Case`, or the name or path :func:`load_case` takes) into
     ``out_dir``, as `isph run` does; returns its :class:`RunResult`. Raises
     :class:`~isph.errors.SimulationError` if a check stops the run (the directory then holds the
-    last good state) and :class:`~isph.runtime.rundir.RunDirectoryError` if ``out_dir`` holds another run
-    and ``overwrite`` is not set. ``callback(state, particles, report)`` is called after each step."""
+    last good state), :class:`~isph.runtime.callbacks.CallbackError` if a callback raised and
+    :class:`~isph.runtime.rundir.RunDirectoryError` if ``out_dir`` holds another run and ``overwrite``
+    is not set. ``callbacks``: functions ``f(sim, report)`` or callback objects
+    (:mod:`isph.runtime.callbacks`); ``callback(state, particles, report)`` is the older form, called
+    after each step with the loop state, the particle set and the step's report."""
     from .runtime.simulation import run_case
 
     if isinstance(case, (str, Path)):
         case = load_case(str(case))
     summary = run_case(case, Path(out_dir), progress=progress, resume=resume, overwrite=overwrite,
-                       callback=callback)
+                       callback=callback, callbacks=callbacks)
     return RunResult(Path(out_dir), summary)
 
 
