@@ -172,6 +172,8 @@ class CompiledAMGSolver(_AMGSolver):
     """BiCGStab + V-cycle compiled in one Numba call (:mod:`isph.solver.amg`)."""
 
     name = "compiled"
+    #: the Krylov methods it runs (compiled with the V-cycle)
+    krylov_methods = ("bicgstab",)
 
     def __init__(self, rtol, max_iterations, amg_method="ruge_stuben", reuse_steps=10, sweeps=1, **kw):
         super().__init__(rtol, max_iterations, amg_method, reuse_steps)
@@ -264,7 +266,7 @@ class LinearSettings:
 
 
 def _compiled(s: LinearSettings) -> LinearSolver:
-    if s.solver != "bicgstab":
+    if s.solver not in CompiledAMGSolver.krylov_methods:
         raise ValueError("solver.ppe.backend = 'compiled' runs BiCGStab; use backend = 'scipy' for gmres")
     return CompiledAMGSolver(s.rtol, s.max_iterations, s.amg, s.amg_reuse, s.smoothing_sweeps)
 
