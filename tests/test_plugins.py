@@ -50,7 +50,7 @@ def counting_walls():
 def test_a_boundary_model_registered_in_a_test_is_a_case_value_and_runs(counting_walls, tmp_path):
     case = case_from_dict(_tank(walls={"pressure": "counting"}))
     steps = []
-    result = api.run(case, tmp_path / "toy", callback=lambda state, ps, report: steps.append(report))
+    result = api.run(case, tmp_path / "toy", callbacks=[lambda sim, report: steps.append(report)])
     assert len(steps) == 4
     assert counting_walls.calls == len(steps)  # one PPE assembly per step
     # it wraps the default rows unchanged: the same bits as a run with them
@@ -70,7 +70,7 @@ def test_the_boundary_model_of_docs_plugins_md_runs(tmp_path):
         model = Model.from_case(case)
         assert type(model.boundary) is namespace["AnyFluidWalls"] is BOUNDARY_MODELS.get("any_fluid")
         steps = []
-        api.run(case, tmp_path / "any", callback=lambda state, ps, report: steps.append(report))
+        api.run(case, tmp_path / "any", callbacks=[lambda sim, report: steps.append(report)])
         assert len(steps) == 4
     finally:
         BOUNDARY_MODELS.remove("any_fluid")
