@@ -117,21 +117,31 @@ def test_callbacks_are_called_in_order_once_per_step_with_the_particles_and_the_
     def plain(sim, report):  # a function is an after_step callback
         seen.append((sim.n, report.max_speed, sim.particles.u[:sim.particles.n_fluid].max()))
 
+    class EndOnly:  # an object with some of the hooks only
+        def on_end(self, sim):
+            log.append(("e", "on_end", sim.n, sim.status))
+
     sim = Simulation(load_case("still_tank", TINY), tmp_path / "r", callbacks=[Recorder(log, "a")])
     sim.add_callback(plain)
     sim.add_callback(Recorder(log, "b"))
+    sim.add_callback(EndOnly())
     summary = sim.run()
     n = summary["steps"]
     assert n == 30 and len(seen) == n and [s[0] for s in seen] == list(range(1, n + 1))
     assert log[:2] == [("a", "on_start", 0, 0.0), ("b", "on_start", 0, 0.0)]
-    assert log[-2:] == [("a", "on_end", n, "completed"), ("b", "on_end", n, "completed")]
-    steps = log[2:-2]
+    assert log[-3:] == [(tag, "on_end", n, "completed") for tag in "abe"]
+    steps = log[2:-3]
     assert [e[:3] for e in steps] == [(tag, "after_step", k) for k in range(1, n + 1) for tag in "ab"]
     assert steps[-1][3] == sim.t == summary["t_end"]
     with pytest.raises(RuntimeError, match="has ended"):
         sim.step()
     with pytest.raises(TypeError, match="is not a callback"):
         Simulation(load_case("still_tank", TINY)).add_callback(42)
+    with pytest.raises(TypeError, match="is not a callback"):  # refused before the directory is taken
+        Simulation(load_case("still_tank", TINY), tmp_path / "bad", callbacks=[42])
+    assert not (tmp_path / "bad").exists()
+    with pytest.raises(RuntimeError, match="before the first step"):
+        sim.add_callback(plain)
 
 
 def test_a_callback_that_raises_stops_the_run_and_the_directory_resumes_to_the_same_results(tmp_path):

@@ -182,6 +182,7 @@ class Simulation:
             from ..setup.cases import load_case
 
             case = load_case(str(case))
+        user = [as_callback(cb) for cb in callbacks]  # checked before the directory is taken
         self.case = case
         self.run_dir = Path(run_dir) if run_dir is not None else None
         self.directory = RunDirectory(self.run_dir) if self.run_dir is not None else None
@@ -204,7 +205,7 @@ class Simulation:
         tail = [CheckpointOutput()] if self.run_dir is not None else []
         self.callbacks: list = head + tail
         self._tail, self._user = len(tail), set()
-        for cb in callbacks:
+        for cb in user:
             self.add_callback(cb)
 
     def _build(self, resume: bool, overwrite: bool) -> None:
@@ -258,11 +259,11 @@ class Simulation:
 
     def _call(self, hook: str, *args) -> None:
         for cb in list(self.callbacks):
+            if hook == "on_start":
+                self._begun.append(cb)  # on_end goes to the callbacks the run started with
             fn = getattr(cb, hook, None)
             if fn is None:
                 continue
-            if hook == "on_start":
-                self._begun.append(cb)
             if id(cb) not in self._user:
                 fn(self, *args)
                 continue
@@ -336,9 +337,9 @@ class Simulation:
         return self.summary
 
     def step(self) -> StepReport | None:
-        """Advance one step (moving walls, time-step rule, callbacks); the step that reaches the end time ends
-        the run. Raises :class:`SimulationError` when a check fails (the run then ends as failed) and
-        :class:`RunInterrupted` after a signal (a checkpoint written)."""
+        """Advance one step (moving walls, time-step rule, callbacks) and return its report; the step that
+        reaches the end time ends the run. Raises :class:`SimulationError` when a check fails (the run then
+        ends as failed) and :class:`RunInterrupted` after a signal (a checkpoint written)."""
         if self.status is not None:
             raise RuntimeError(f"the run has ended ({self.status}, t = {self.t:.6g} s)")
         with self._guard():
@@ -475,6 +476,7 @@ class Simulation:
         """End the run where it stands: before its end time, with a checkpoint to resume from (status
         ``"stopped"``); releases the run directory. Nothing to do once the run has ended."""
         if self.status is not None or not self._started:
+            self.status = self.status or "stopped"  # never started: nothing written but case.toml
             self._release()
             return
         with self._guard():
