@@ -219,8 +219,8 @@ def test_the_solitary_wave_report_shows_a_failed_paper_rules_run_beside_its_defa
     section = rep.markdown.split("The paper's boundary rules beside the default")[1]
     row = next(line for line in section.splitlines() if line.startswith("| solitary_wave-c1ki-dx0.025 |"))
     cells = [c.strip() for c in row.split("|")][1:-1]
-    assert float(cells[2]) > 95.0 and cells[3] == "failed at t = 3.2 s"  # G2: the analytical wave's crest
-    assert all(c == "failed at t = 3.2 s" for c in cells[3::2])
+    assert float(cells[2]) > 95.0 and cells[3] == "failed at t = 3.200 s"  # G2: the analytical wave's crest
+    assert all(c == "failed at t = 3.200 s" for c in cells[3::2])
 
 
 # ------------------------------------------------------------------------------------------ isph validate

@@ -248,7 +248,7 @@ def run_status(summary: dict | None) -> str | None:
     if status == "completed":
         return None
     if status == "failed":
-        return f"failed at t = {float(summary.get('t_end', math.nan)):.3g} s"
+        return f"failed at t = {float(summary.get('t_end', math.nan)):.3f} s"
     return "not finished"
 
 
