@@ -1,7 +1,5 @@
 """Built-in cases load, build, and `isph cases` / `isph check` report them or their problems."""
 
-import subprocess
-import sys
 from pathlib import Path
 
 import numpy as np
@@ -56,20 +54,16 @@ def test_unknown_case_names_the_choices():
         load_case("no_such_case")
 
 
-def _isph(*argv):
-    return subprocess.run([sys.executable, "-m", "isph.cli", *argv], capture_output=True, text=True)
-
-
-def test_cases_command_lists_one_line_per_case():
-    out = _isph("cases")
+def test_cases_command_lists_one_line_per_case(isph_cli):
+    out = isph_cli("cases")
     assert out.returncode == 0
     assert len(out.stdout.strip().splitlines()) == len(builtin_cases())
 
 
-def test_check_reports_every_problem_on_its_own_line_without_a_traceback(tmp_path):
+def test_check_reports_every_problem_on_its_own_line_without_a_traceback(tmp_path, isph_cli):
     bad = tmp_path / "bad.toml"
     bad.write_text('name = "x"\n[resolution]\ndx = -0.01\nspeed = 3\n[time]\nt_end = 1.0\n')
-    out = _isph("check", str(bad))
+    out = isph_cli("check", str(bad))
     assert out.returncode == 2 and "Traceback" not in out.stderr
     lines = out.stderr.strip().splitlines()
     assert any("resolution.dx" in line for line in lines)
@@ -77,8 +71,8 @@ def test_check_reports_every_problem_on_its_own_line_without_a_traceback(tmp_pat
     assert any("time.dt: required key is missing" in line for line in lines)
 
 
-def test_check_accepts_overrides():
-    out = _isph("check", "still_tank", "--set", "resolution.dx=0.02")
+def test_check_accepts_overrides(isph_cli):
+    out = isph_cli("check", "still_tank", "--set", "resolution.dx=0.02")
     assert out.returncode == 0 and "1250 fluid" in out.stdout
 
 

@@ -27,6 +27,7 @@ TIMING_KEYS = ("wall_seconds", "particle_steps_per_second", "stage_seconds", "wa
 
 
 def _argv(*args):
+    """`isph ARGS` as a process of its own (for the tests that kill or stop it)."""
     return [sys.executable, "-m", "isph.cli", *args]
 
 
@@ -51,10 +52,9 @@ def _assert_identical(a, b):
 
 
 @pytest.fixture(scope="module")
-def reference(tmp_path_factory):
+def reference(tmp_path_factory, isph_main):
     out = tmp_path_factory.mktemp("uninterrupted")
-    proc = subprocess.run(_argv("run", *CASE[:1], "--out", str(out), *CASE[1:]), capture_output=True, text=True)
-    assert proc.returncode == 0, proc.stderr
+    assert isph_main("run", *CASE[:1], "--out", out, *CASE[1:]) == 0
     assert not (out / "checkpoint.npz").exists()  # a finished run removes its checkpoint
     return _results(out)
 
@@ -107,12 +107,12 @@ def test_resume_after_sigkill_at_random_moments_gives_identical_results(referenc
     assert kills >= 20
 
 
-def test_sigterm_writes_a_checkpoint_and_resume_finishes_the_same_run(tmp_path):
+def test_sigterm_writes_a_checkpoint_and_resume_finishes_the_same_run(tmp_path, isph_cli):
     # a longer run (1000 steps) so that SIGTERM lands in the loop; no scheduled checkpoint: the only
     # one is written on SIGTERM
     longer = [a if a != "time.t_end=0.3" else "time.t_end=1.0" for a in CASE[1:]]
     ref_dir = tmp_path / "uninterrupted"
-    proc = subprocess.run(_argv("run", CASE[0], "--out", str(ref_dir), *longer), capture_output=True, text=True)
+    proc = isph_cli("run", CASE[0], "--out", str(ref_dir), *longer)
     assert proc.returncode == 0, proc.stderr
     out = tmp_path / "stopped"
     no_schedule = [a if a != "output.checkpoint_steps=7" else "output.checkpoint_steps=0" for a in longer]
@@ -128,32 +128,31 @@ def test_sigterm_writes_a_checkpoint_and_resume_finishes_the_same_run(tmp_path):
     assert proc.returncode == 130, err
     assert "interrupted by signal SIGTERM" in err and "--resume" in err
     assert (out / "checkpoint.npz").exists() and not (out / "summary.json").exists()
-    done = subprocess.run(_argv("run", "--resume", str(out), "--quiet"), capture_output=True, text=True)
+    done = isph_cli("run", "--resume", str(out), "--quiet")
     assert done.returncode == 0, done.stderr
     resumed, reference = _results(out), _results(ref_dir)
     assert resumed[2].pop("case") == reference[2].pop("case")
     _assert_identical(resumed, reference)
 
 
-def test_resume_of_a_completed_run_says_so(tmp_path):
-    proc = subprocess.run(_argv("run", "still_tank", "--out", str(tmp_path), "--set", "resolution.dx=0.05",
-                                "--set", "time.t_end=0.01", "--quiet"), capture_output=True, text=True)
+def test_resume_of_a_completed_run_says_so(tmp_path, isph_cli):
+    proc = isph_cli("run", "still_tank", "--out", str(tmp_path), "--set", "resolution.dx=0.05", "--set",
+                    "time.t_end=0.01", "--quiet")
     assert proc.returncode == 0
-    again = subprocess.run(_argv("run", "--resume", str(tmp_path)), capture_output=True, text=True)
+    again = isph_cli("run", "--resume", str(tmp_path))
     assert again.returncode == 0 and "already completed" in again.stdout
 
 
-def test_resume_needs_a_run_directory_and_nothing_else(tmp_path):
-    proc = subprocess.run(_argv("run", "--resume", str(tmp_path)), capture_output=True, text=True)
+def test_resume_needs_a_run_directory_and_nothing_else(tmp_path, isph_cli):
+    proc = isph_cli("run", "--resume", str(tmp_path))
     assert proc.returncode == 2 and "no run to resume" in proc.stderr and proc.stderr.count("\n") == 1
-    proc = subprocess.run(_argv("run", "still_tank", "--resume", str(tmp_path)), capture_output=True, text=True)
+    proc = isph_cli("run", "still_tank", "--resume", str(tmp_path))
     assert proc.returncode == 2 and "takes the case from" in proc.stderr
 
 
-def test_a_far_too_long_time_step_stops_within_a_few_steps_naming_the_particles(tmp_path):
-    proc = subprocess.run(_argv("run", "dam_break", "--out", str(tmp_path), "--set", "resolution.dx=0.05",
-                                "--set", "time.dt=0.05", "--set", "time.cfl=0", "--quiet"),
-                          capture_output=True, text=True)
+def test_a_far_too_long_time_step_stops_within_a_few_steps_naming_the_particles(tmp_path, isph_cli):
+    proc = isph_cli("run", "dam_break", "--out", str(tmp_path), "--set", "resolution.dx=0.05", "--set",
+                    "time.dt=0.05", "--set", "time.cfl=0", "--quiet")
     assert proc.returncode == 1
     message = proc.stderr
     step = int(message.split("step ")[1].split(",")[0])

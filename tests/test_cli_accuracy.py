@@ -1,8 +1,6 @@
 """`isph accuracy` end to end: outputs, their format, and one-line errors for bad options."""
 
 import json
-import subprocess
-import sys
 
 import pytest
 
@@ -34,27 +32,23 @@ def test_accuracy_command_writes_csv_json_and_figure(tmp_path, capsys):
         (["--seed", "-3"], "--seed: must be at least 0"),
     ],
 )
-def test_bad_option_values_get_one_line_errors_naming_the_option(tmp_path, argv, fragment):
-    proc = subprocess.run(
-        [sys.executable, "-m", "isph.cli", "accuracy", "--out", str(tmp_path), *argv],
-        capture_output=True, text=True,
-    )
+def test_bad_option_values_get_one_line_errors_naming_the_option(tmp_path, argv, fragment, isph_cli):
+    proc = isph_cli("accuracy", "--out", str(tmp_path), *argv)
     assert proc.returncode == 2
     lines = proc.stderr.strip().splitlines()
     assert len(lines) == 1 and fragment in lines[0], proc.stderr
     assert "Traceback" not in proc.stderr
 
 
-def test_out_must_not_be_a_file(tmp_path):
+def test_out_must_not_be_a_file(tmp_path, isph_cli):
     f = tmp_path / "file.txt"
     f.write_text("x")
-    proc = subprocess.run([sys.executable, "-m", "isph.cli", "accuracy", "--out", str(f)], capture_output=True,
-                          text=True)
+    proc = isph_cli("accuracy", "--out", str(f))
     assert proc.returncode == 2 and "is not a directory" in proc.stderr
 
 
-def test_help_documents_every_option():
-    proc = subprocess.run([sys.executable, "-m", "isph.cli", "accuracy", "--help"], capture_output=True, text=True)
+def test_help_documents_every_option(isph_cli):
+    proc = isph_cli("accuracy", "--help")
     assert proc.returncode == 0
     for option in ("--out", "--function", "--n", "--h-over-dx", "--schemes", "--kernel", "--seed", "--repeats"):
         assert option in proc.stdout

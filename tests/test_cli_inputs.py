@@ -12,6 +12,7 @@ from isph.setup.config import CaseError, case_from_dict
 
 
 def _isph(*args, **kw):
+    """`isph ARGS` in a process of its own (for a device file, which a regression could read forever)."""
     return subprocess.run([sys.executable, "-m", "isph.cli", *args], capture_output=True, text=True, **kw)
 
 
@@ -21,15 +22,15 @@ def _one_line_error(proc, text):
     return proc.stderr
 
 
-def test_a_case_path_that_is_a_directory_or_a_device_is_refused(tmp_path):
-    _one_line_error(_isph("check", str(tmp_path)), "is a directory, not a case file")
+def test_a_case_path_that_is_a_directory_or_a_device_is_refused(tmp_path, isph_cli):
+    _one_line_error(isph_cli("check", str(tmp_path)), "is a directory, not a case file")
     _one_line_error(_isph("check", "/dev/zero", timeout=60), "not a regular file")
     big = tmp_path / "big.toml"
     big.write_text("# " + "x" * (2 << 20))
-    _one_line_error(_isph("check", str(big)), "too large for a case file")
+    _one_line_error(isph_cli("check", str(big)), "too large for a case file")
 
 
-def test_a_400_digit_integer_in_a_float_key_is_a_problem_not_an_overflow(tmp_path):
+def test_a_400_digit_integer_in_a_float_key_is_a_problem_not_an_overflow(tmp_path, isph_cli):
     with pytest.raises(CaseError, match="time.t_end: expected a finite number, got 1000"):
         load_case("still_tank", [f"time.t_end={10 ** 400}"])
     with pytest.raises(CaseError, match="too large an integer"):
@@ -37,11 +38,11 @@ def test_a_400_digit_integer_in_a_float_key_is_a_problem_not_an_overflow(tmp_pat
     data = {"name": "x", "resolution": {"dx": 10 ** 400}, "time": {"t_end": 1.0, "dt": 1e-3}}
     with pytest.raises(CaseError, match="resolution.dx: expected a finite number"):
         case_from_dict(data)
-    _one_line_error(_isph("check", "still_tank", "--set", f"time.dt={10 ** 400}"), "expected a finite number")
+    _one_line_error(isph_cli("check", "still_tank", "--set", f"time.dt={10 ** 400}"), "expected a finite number")
 
 
-def test_a_scheduler_that_is_not_an_address_is_refused():
-    _one_line_error(_isph("study", "impact_pressure", "--out", "/tmp/x", "--scheduler", "notaurl"),
+def test_a_scheduler_that_is_not_an_address_is_refused(isph_cli):
+    _one_line_error(isph_cli("study", "impact_pressure", "--out", "/tmp/x", "--scheduler", "notaurl"),
                     "is not a scheduler address")
 
 
@@ -50,7 +51,7 @@ def test_dt_min_above_dt_is_refused():
         load_case("still_tank", ["time.dt_min=0.01"])
 
 
-def test_a_self_intersecting_fluid_polygon_is_refused(tmp_path):
+def test_a_self_intersecting_fluid_polygon_is_refused(tmp_path, isph_cli):
     case = tmp_path / "bowtie.toml"
     case.write_text("""
 name = "bowtie"
@@ -67,10 +68,10 @@ name = "water"
 shape = "polygon"
 points = [[0.1, 0.1], [0.9, 0.5], [0.9, 0.1], [0.1, 0.5]]
 """)
-    _one_line_error(_isph("check", str(case)), "the polygon crosses itself")
+    _one_line_error(isph_cli("check", str(case)), "the polygon crosses itself")
 
 
-def test_check_reports_a_key_typo_and_the_geometry_problems_at_once(tmp_path):
+def test_check_reports_a_key_typo_and_the_geometry_problems_at_once(tmp_path, isph_cli):
     case = tmp_path / "two_problems.toml"
     case.write_text("""
 name = "two"
@@ -88,15 +89,15 @@ name = "water"
 min = [1.5, 0.0]
 max = [2.0, 0.5]
 """)
-    err = _one_line_error(_isph("check", str(case)), "time.cfll: unknown key")
+    err = _one_line_error(isph_cli("check", str(case)), "time.cfll: unknown key")
     assert "outside the walls" in err, err
 
 
-def test_validate_check_only_refuses_a_directory_of_another_case(tmp_path):
-    run = _isph("run", "still_tank", "--out", str(tmp_path), "--set", "resolution.dx=0.05", "--set",
-                "time.t_end=0.01", "--quiet")
+def test_validate_check_only_refuses_a_directory_of_another_case(tmp_path, isph_cli):
+    run = isph_cli("run", "still_tank", "--out", str(tmp_path), "--set", "resolution.dx=0.05", "--set",
+                   "time.t_end=0.01", "--quiet")
     assert run.returncode == 0, run.stderr
-    err = _one_line_error(_isph("validate", "dam_break", "--check-only", "--out", str(tmp_path)),
+    err = _one_line_error(isph_cli("validate", "dam_break", "--check-only", "--out", str(tmp_path)),
                           "holds a run of 'still_tank', not 'dam_break'")
     assert not (tmp_path / "validation.json").exists(), err
 

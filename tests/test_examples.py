@@ -2,6 +2,7 @@
 `import isph` gives."""
 
 import json
+import runpy
 import subprocess
 import sys
 from pathlib import Path
@@ -11,25 +12,33 @@ import pytest
 EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
 
 
-def _run(name, *args):
-    proc = subprocess.run([sys.executable, str(EXAMPLES / name), *args], capture_output=True, text=True, timeout=600)
-    assert proc.returncode == 0, proc.stderr[-3000:]
-    return proc.stdout
+@pytest.fixture
+def example(capsys, monkeypatch):
+    """``example(name, *args)`` runs ``python examples/NAME ARGS`` in this process (as ``__main__``, with
+    its own sys.argv) and returns what it printed; an exception in the script fails the test."""
+
+    def run(name, *args):
+        monkeypatch.setattr(sys, "argv", [str(EXAMPLES / name), *map(str, args)])
+        capsys.readouterr()
+        runpy.run_path(str(EXAMPLES / name), run_name="__main__")
+        return capsys.readouterr().out
+
+    return run
 
 
-def test_the_dam_break_example_runs_and_compares_with_martin_moyce(tmp_path):
-    out = _run("dam_break.py", str(tmp_path / "run"), "--quick")
+def test_the_dam_break_example_runs_and_compares_with_martin_moyce(tmp_path, example):
+    out = example("dam_break.py", str(tmp_path / "run"), "--quick")
     assert "steps in" in out and "(Martin & Moyce 1.11)" in out
     # the front at T = 0.84 is within 25% of the table (the model runs ahead of the gate-released column)
     line = next(ln for ln in out.splitlines() if ln.startswith("T = 0.84"))
     z = float(line.split("Z =")[1].split("(")[0])
     assert 1.22 <= z <= 1.22 * 1.25
-    text = _run("read_snapshots.py", str(tmp_path / "run"))
+    text = example("read_snapshots.py", str(tmp_path / "run"))
     assert "fluid particles in both" in text and "mean travel" in text
 
 
-def test_the_custom_probe_example_gets_the_particles_after_every_step(tmp_path):
-    out = _run("custom_probe.py", str(tmp_path / "run"), "--quick")
+def test_the_custom_probe_example_gets_the_particles_after_every_step(tmp_path, example):
+    out = example("custom_probe.py", str(tmp_path / "run"), "--quick")
     steps = int(out.split(" steps;")[0])
     assert steps > 100 and "kinetic energy" in out
     # the loop of sim.step() finished the run as `isph run` does: its summary says so
@@ -37,8 +46,8 @@ def test_the_custom_probe_example_gets_the_particles_after_every_step(tmp_path):
     assert summary["status"] == "completed" and summary["steps"] == steps
 
 
-def test_the_sweep_example_runs_every_combination(tmp_path):
-    out = _run("sweep.py", str(tmp_path), "--quick")
+def test_the_sweep_example_runs_every_combination(tmp_path, example):
+    out = example("sweep.py", str(tmp_path), "--quick")
     rows = [ln for ln in out.splitlines()[1:] if ln.strip()]
     assert len(rows) == 4 and {r.split()[0] for r in rows} == {"c1ki", "sph"}
 

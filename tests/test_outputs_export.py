@@ -3,8 +3,6 @@
 import csv
 import json
 import math
-import subprocess
-import sys
 
 import numpy as np
 import pytest
@@ -82,7 +80,7 @@ def test_export_refuses_what_it_cannot_export(tmp_path):
         export_study(_study_dir(tmp_path / "x"), "xlsx")
 
 
-def test_isph_study_report_only_exports_the_series(tmp_path):
+def test_isph_study_report_only_exports_the_series(tmp_path, isph_cli):
     """Through the command line: a study file whose two runs are the synthetic ones."""
     study = tmp_path / "tiny.toml"
     study.write_text('name = "tiny"\nreport = "probes"\n[[grid]]\ncase = "still_tank"\nscheme = ["c1ki", "mls"]\n'
@@ -96,8 +94,7 @@ def test_isph_study_report_only_exports_the_series(tmp_path):
         (run_dir / "case.toml").write_text(dump_case(case))
         (run_dir / "probes.csv").write_text("t,P_bed,G_mid\n0,4900,0.5\n0.01,4901,0.5\n")
         (run_dir / "summary.json").write_text(json.dumps({"status": "completed", "n_fluid": 200, "steps": 10}))
-    proc = subprocess.run([sys.executable, "-m", "isph.cli", "study", str(study), "--out", str(out), "--report-only",
-                           "--export", "nc"], capture_output=True, text=True)
+    proc = isph_cli("study", str(study), "--out", str(out), "--report-only", "--export", "nc")
     assert proc.returncode == 0, proc.stderr
     assert f"series exported to {out / 'series.nc'}" in proc.stdout
     with xr.open_dataset(out / "series.nc") as ds:

@@ -3,8 +3,6 @@ and on broken ones."""
 
 import copy
 import json
-import subprocess
-import sys
 import tomllib
 from importlib import resources
 from pathlib import Path
@@ -117,16 +115,14 @@ def test_schema_and_loader_agree_on_a_wrong_type_or_unknown_key_anywhere(validat
     assert checked > 10
 
 
-def test_isph_schema_prints_the_schema_and_writes_it_to_a_file(tmp_path):
-    proc = subprocess.run([sys.executable, "-m", "isph.cli", "schema"], capture_output=True, text=True)
+def test_isph_schema_prints_the_schema_and_writes_it_to_a_file(tmp_path, isph_cli):
+    proc = isph_cli("schema")
     assert proc.returncode == 0, proc.stderr
     assert json.loads(proc.stdout) == case_schema()
     out = tmp_path / "case.schema.json"
-    proc = subprocess.run([sys.executable, "-m", "isph.cli", "schema", "--out", str(out)], capture_output=True,
-                          text=True)
+    proc = isph_cli("schema", "--out", str(out))
     assert proc.returncode == 0 and json.loads(out.read_text()) == case_schema()
-    proc = subprocess.run([sys.executable, "-m", "isph.cli", "schema", "--out", str(tmp_path / "no" / "x.json")],
-                          capture_output=True, text=True)
+    proc = isph_cli("schema", "--out", str(tmp_path / "no" / "x.json"))
     assert proc.returncode == 2 and "cannot write" in proc.stderr and "Traceback" not in proc.stderr
 
 

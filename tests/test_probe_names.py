@@ -2,9 +2,6 @@
 an empty name, surrounding spaces or the time column's name are refused by `isph check`, one line
 naming the probe."""
 
-import subprocess
-import sys
-
 import pytest
 
 from isph.setup.config import CaseError, case_from_dict
@@ -36,14 +33,14 @@ def test_ordinary_names_pass(name):
     assert case_from_dict(_case(name)).probes[1].name == name
 
 
-def test_isph_check_refuses_a_line_break_in_a_probe_name(tmp_path):
+def test_isph_check_refuses_a_line_break_in_a_probe_name(tmp_path, isph_cli):
     path = tmp_path / "case.toml"
     path.write_text('name = "t"\n[resolution]\ndx = 0.05\n[time]\nt_end = 1.0\ndt = 1e-3\n'
                     '[[walls]]\nname = "tank"\npoints = [[0, 0.8], [0, 0], [1.0, 0], [1.0, 0.8]]\n'
                     '[[fluid]]\nname = "water"\nmin = [0, 0]\nmax = [1.0, 0.5]\n'
                     '[[probes]]\nname = "G\\n1"\nkind = "wave_gauge"\nx = 0.5\n'
                     '[[probes]]\nname = "a,b"\nkind = "wave_gauge"\nx = 0.5\n')
-    out = subprocess.run([sys.executable, "-m", "isph.cli", "check", str(path)], capture_output=True, text=True)
+    out = isph_cli("check", str(path))
     assert out.returncode != 0 and "Traceback" not in out.stderr
     lines = [line for line in (out.stdout + out.stderr).splitlines() if "probes[" in line]
     assert len(lines) == 2

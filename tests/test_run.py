@@ -2,8 +2,6 @@
 
 import csv
 import json
-import subprocess
-import sys
 
 import meshio
 import pytest
@@ -12,15 +10,10 @@ COARSE = ["--set", "resolution.dx=0.025", "--set", "time.t_end=0.03", "--set", "
           "--quiet"]
 
 
-def _isph(*argv):
-    return subprocess.run([sys.executable, "-m", "isph.cli", *argv], capture_output=True, text=True)
-
-
 @pytest.fixture(scope="module")
-def still_run(tmp_path_factory):
+def still_run(tmp_path_factory, isph_main):
     out = tmp_path_factory.mktemp("still")
-    proc = _isph("run", "still_tank", "--out", str(out), *COARSE)
-    assert proc.returncode == 0, proc.stderr
+    assert isph_main("run", "still_tank", "--out", out, *COARSE) == 0
     return out
 
 
@@ -48,14 +41,14 @@ def test_bed_pressure_probe_reads_the_hydrostatic_pressure(still_run):
     assert float(last["G_mid"]) == pytest.approx(0.5, abs=0.005)
 
 
-def test_resolved_case_reruns_as_is(still_run, tmp_path):
-    proc = _isph("check", str(still_run / "case.toml"))
+def test_resolved_case_reruns_as_is(still_run, tmp_path, isph_cli):
+    proc = isph_cli("check", str(still_run / "case.toml"))
     assert proc.returncode == 0, proc.stderr
 
 
-def test_a_failed_solve_stops_the_run_with_a_message_and_keeps_the_last_good_state(tmp_path):
-    proc = _isph("run", "still_tank", "--out", str(tmp_path), *COARSE,
-                 "--set", "solver.ppe.max_iterations=1", "--set", "solver.ppe.rtol=1e-12")
+def test_a_failed_solve_stops_the_run_with_a_message_and_keeps_the_last_good_state(tmp_path, isph_cli):
+    proc = isph_cli("run", "still_tank", "--out", str(tmp_path), *COARSE,
+                    "--set", "solver.ppe.max_iterations=1", "--set", "solver.ppe.rtol=1e-12")
     assert proc.returncode == 1
     assert "did not converge" in proc.stderr and "Traceback" not in proc.stderr
     summary = json.loads((tmp_path / "summary.json").read_text())
@@ -63,30 +56,30 @@ def test_a_failed_solve_stops_the_run_with_a_message_and_keeps_the_last_good_sta
     assert (tmp_path / "snapshots.pvd").exists()
 
 
-def test_bad_overrides_are_one_line_errors(tmp_path):
-    proc = _isph("run", "still_tank", "--out", str(tmp_path), "--set", "time.dt=-1", "--quiet")
+def test_bad_overrides_are_one_line_errors(tmp_path, isph_cli):
+    proc = isph_cli("run", "still_tank", "--out", str(tmp_path), "--set", "time.dt=-1", "--quiet")
     assert proc.returncode == 2 and "time.dt: must be > 0" in proc.stderr and "Traceback" not in proc.stderr
 
 
-def test_plot_writes_probe_and_snapshot_figures(still_run):
-    proc = _isph("plot", str(still_run))
+def test_plot_writes_probe_and_snapshot_figures(still_run, isph_cli):
+    proc = isph_cli("plot", str(still_run))
     assert proc.returncode == 0, proc.stderr
     pngs = sorted(p.name for p in (still_run / "plots").glob("*.png"))
     assert "probes.png" in pngs and sum(n.startswith("snapshot_") for n in pngs) == 4
     assert all((still_run / "plots" / n).stat().st_size > 5000 for n in pngs)
 
 
-def test_plot_refuses_a_directory_that_is_not_a_run(tmp_path):
-    proc = _isph("plot", str(tmp_path))
+def test_plot_refuses_a_directory_that_is_not_a_run(tmp_path, isph_cli):
+    proc = isph_cli("plot", str(tmp_path))
     assert proc.returncode == 2 and "not a run directory" in proc.stderr and "Traceback" not in proc.stderr
 
 
-def test_a_short_dam_break_plots_its_martin_moyce_comparison(tmp_path):
+def test_a_short_dam_break_plots_its_martin_moyce_comparison(tmp_path, isph_cli):
     run = tmp_path / "db"
-    proc = _isph("run", "dam_break", "--out", str(run), "--quiet", "--set", "resolution.dx=0.05",
-                 "--set", "time.t_end=0.1", "--set", "output.snapshot_interval=0.05")
+    proc = isph_cli("run", "dam_break", "--out", str(run), "--quiet", "--set", "resolution.dx=0.05",
+                    "--set", "time.t_end=0.1", "--set", "output.snapshot_interval=0.05")
     assert proc.returncode == 0, proc.stderr
-    proc = _isph("plot", str(run), "--compare", str(tmp_path / "cmp.png"))
+    proc = isph_cli("plot", str(run), "--compare", str(tmp_path / "cmp.png"))
     assert proc.returncode == 0, proc.stderr
     assert (run / "plots" / "martin_moyce.png").stat().st_size > 5000
     assert (tmp_path / "cmp.png").stat().st_size > 5000

@@ -49,6 +49,7 @@ def _paddle(*extra):
 
 
 def _argv(*args):
+    """`isph ARGS` as a process of its own (the second run beside a lock held by this one)."""
     return [sys.executable, "-m", "isph.cli", *args]
 
 
@@ -92,7 +93,7 @@ def test_an_interrupted_run_is_not_deleted_by_a_new_run_into_its_directory(tmp_p
     assert summary["status"] == "completed" and summary["steps"] == 50 and not (out / "checkpoint.npz").exists()
 
 
-def test_files_no_run_recorded_are_never_overwritten_even_with_overwrite(tmp_path):
+def test_files_no_run_recorded_are_never_overwritten_even_with_overwrite(tmp_path, isph_cli, monkeypatch):
     (tmp_path / "case.toml").write_text("# the user's own case\n")
     (tmp_path / "snapshots").mkdir()
     (tmp_path / "snapshots" / "frame_00003.vtu").write_text("not ours")
@@ -101,13 +102,13 @@ def test_files_no_run_recorded_are_never_overwritten_even_with_overwrite(tmp_pat
             run_case(_tiny(), tmp_path, progress=False, overwrite=overwrite)
     assert (tmp_path / "case.toml").read_text() == "# the user's own case\n"
     assert (tmp_path / "snapshots" / "frame_00003.vtu").read_text() == "not ours"
-    proc = subprocess.run(_argv("run", "still_tank", "--out", ".", "--overwrite"), cwd=tmp_path,
-                          capture_output=True, text=True)
+    monkeypatch.chdir(tmp_path)
+    proc = isph_cli("run", "still_tank", "--out", ".", "--overwrite")
     assert proc.returncode == 2 and proc.stderr.count("\n") == 1 and "no isph run recorded" in proc.stderr
 
 
 @pytest.mark.parametrize("damage", ["truncated", "empty", "bit_flip"])
-def test_a_damaged_checkpoint_is_reported_in_one_line(tmp_path, damage):
+def test_a_damaged_checkpoint_is_reported_in_one_line(tmp_path, damage, isph_cli):
     case, out = _interrupted(tmp_path)
     ckpt = out / "checkpoint.npz"
     data = bytearray(ckpt.read_bytes())
@@ -120,7 +121,7 @@ def test_a_damaged_checkpoint_is_reported_in_one_line(tmp_path, damage):
     ckpt.write_bytes(bytes(data))
     with pytest.raises(CheckpointError, match="damaged"):
         run_case(case, out, progress=False, resume=True)
-    proc = subprocess.run(_argv("run", "--resume", str(out)), capture_output=True, text=True)
+    proc = isph_cli("run", "--resume", str(out))
     assert proc.returncode == 2 and "damaged" in proc.stderr and "Traceback" not in proc.stderr
 
 
@@ -185,41 +186,37 @@ def test_summary_json_is_strict_json_when_a_run_fails_at_its_first_step(tmp_path
     assert summary["status"] == "failed" and summary["dt_min"] is None
 
 
-def test_resume_of_a_failed_run_is_refused_with_the_reason(tmp_path):
+def test_resume_of_a_failed_run_is_refused_with_the_reason(tmp_path, isph_cli):
     sets = sum((["--set", s] for s in TINY + UNSOLVABLE), [])
-    proc = subprocess.run(_argv("run", "still_tank", "--out", str(tmp_path), *sets, "--quiet"), capture_output=True,
-                          text=True)
+    proc = isph_cli("run", "still_tank", "--out", str(tmp_path), *sets, "--quiet")
     assert proc.returncode == 1
-    again = subprocess.run(_argv("run", "--resume", str(tmp_path)), capture_output=True, text=True)
+    again = isph_cli("run", "--resume", str(tmp_path))
     assert again.returncode == 2 and "failed" in again.stderr and "would only repeat it" in again.stderr
 
 
-def test_unwritable_run_directories_are_one_line_errors(tmp_path):
+def test_unwritable_run_directories_are_one_line_errors(tmp_path, isph_cli):
     (tmp_path / "file").write_text("x")
     for out in (tmp_path / "file" / "sub", "/proc/isph-run"):
         with pytest.raises(RunDirectoryError):
             run_case(_tiny(), out, progress=False)
-    proc = subprocess.run(_argv("run", "still_tank", "--out", "/proc"), capture_output=True, text=True)
+    proc = isph_cli("run", "still_tank", "--out", "/proc")
     assert proc.returncode == 2 and proc.stderr.count("\n") == 1 and "Traceback" not in proc.stderr
 
 
-def test_the_progress_of_a_run_logged_to_a_file_is_a_line_every_few_percent(tmp_path):
+def test_the_progress_of_a_run_logged_to_a_file_is_a_line_every_few_percent(tmp_path, isph_cli):
     out = tmp_path / "run"
-    log = tmp_path / "log.txt"
-    with open(log, "w") as fh:
-        proc = subprocess.run(_argv("run", "still_tank", "--out", str(out), "--set", "resolution.dx=0.05", "--set",
-                                    "time.t_end=0.3"), stdout=fh, stderr=subprocess.STDOUT)
+    proc = isph_cli("run", "still_tank", "--out", str(out), "--set", "resolution.dx=0.05", "--set", "time.t_end=0.3")
     assert proc.returncode == 0
-    lines = log.read_text().splitlines()
+    log = proc.stderr + proc.stdout  # both streams are captured, not a terminal: as a log file
+    lines = log.splitlines()
     assert 15 <= len(lines) <= 25, lines[:5]  # 300 steps: a line each 5%, not one per step
-    assert "\r" not in log.read_text()
+    assert "\r" not in log
     assert any("(100%)" in ln for ln in lines)
 
 
-def test_removed_fluid_is_named_on_the_final_line(tmp_path, spill_case_file):
+def test_removed_fluid_is_named_on_the_final_line(tmp_path, spill_case_file, isph_cli):
     spill = spill_case_file
-    proc = subprocess.run(_argv("run", str(spill), "--out", str(tmp_path / "run"), "--quiet"),
-                          capture_output=True, text=True)
+    proc = isph_cli("run", str(spill), "--out", str(tmp_path / "run"), "--quiet")
     assert proc.returncode == 0, proc.stderr
     assert "fluid particles removed after leaving the tank" in proc.stdout
 
@@ -232,12 +229,12 @@ def test_two_studies_cannot_share_a_directory(tmp_path):
             DirectoryLock(tmp_path, "study")
 
 
-def test_isph_plot_skips_a_frame_deleted_after_the_run(tmp_path):
+def test_isph_plot_skips_a_frame_deleted_after_the_run(tmp_path, isph_cli):
     out = tmp_path / "run"
     run_case(_tiny("output.snapshot_interval=0.005"), out, progress=False)
     frames = sorted((out / "snapshots").glob("frame_*.vtu"))
     frames[1].unlink()
-    proc = subprocess.run(_argv("plot", str(out)), capture_output=True, text=True)
+    proc = isph_cli("plot", str(out))
     assert proc.returncode == 0, proc.stderr
     assert "warning: 1 snapshot(s) listed in" in proc.stderr and frames[1].name in proc.stderr
 

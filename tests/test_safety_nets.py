@@ -2,8 +2,6 @@
 (issue 14, point 6)."""
 
 import json
-import subprocess
-import sys
 
 from isph.runtime.simulation import run_case
 from isph.setup.cases import load_case
@@ -23,10 +21,9 @@ def test_the_summary_counts_every_safety_net_of_a_dam_break(tmp_path):
     assert json.loads((tmp_path / "summary.json").read_text())["safety_nets"] == nets
 
 
-def test_without_shifting_the_shift_is_zero_and_the_final_line_names_the_nets(tmp_path):
-    proc = subprocess.run([sys.executable, "-m", "isph.cli", "run", "still_tank", "--out", str(tmp_path), "--set",
-                           "resolution.dx=0.05", "--set", "time.t_end=0.02", "--set", "solver.shifting.enabled=false",
-                           "--quiet"], capture_output=True, text=True)
+def test_without_shifting_the_shift_is_zero_and_the_final_line_names_the_nets(tmp_path, isph_cli):
+    proc = isph_cli("run", "still_tank", "--out", str(tmp_path), "--set", "resolution.dx=0.05", "--set",
+                    "time.t_end=0.02", "--set", "solver.shifting.enabled=false", "--quiet")
     assert proc.returncode == 0, proc.stderr
     assert "safety nets (particle-steps): wall guard 0, tension release" in proc.stdout
     assert "shift mean 0 dx, max 0 dx" in proc.stdout

@@ -21,10 +21,6 @@ from isph.study.tools import normalised_series
 TINY = Path(__file__).parent / "data" / "tiny_study.toml"
 
 
-def _isph(*argv, **kw):
-    return subprocess.run([sys.executable, "-m", "isph.cli", *argv], capture_output=True, text=True, **kw)
-
-
 # ------------------------------------------------------------------------------------------ the file
 
 
@@ -79,8 +75,8 @@ def test_a_run_is_finished_only_with_its_summary_and_exactly_its_case(tmp_path):
     assert is_finished(tmp_path, case)
 
 
-def test_unknown_study_is_one_line_and_exit_code_2(tmp_path):
-    proc = _isph("study", "no_such_study", "--out", str(tmp_path))
+def test_unknown_study_is_one_line_and_exit_code_2(tmp_path, isph_cli):
+    proc = isph_cli("study", "no_such_study", "--out", str(tmp_path))
     assert proc.returncode == 2
     assert proc.stderr.count("\n") == 1 and "neither a built-in study" in proc.stderr
 
@@ -88,8 +84,8 @@ def test_unknown_study_is_one_line_and_exit_code_2(tmp_path):
 # ------------------------------------------------------------------------------------------ running
 
 
-def test_study_runs_in_parallel_collects_series_and_skips_finished_runs(tmp_path):
-    proc = _isph("study", str(TINY), "--out", str(tmp_path), "--workers", "2", "--quiet")
+def test_study_runs_in_parallel_collects_series_and_skips_finished_runs(tmp_path, isph_cli):
+    proc = isph_cli("study", str(TINY), "--out", str(tmp_path), "--workers", "2", "--quiet")
     assert proc.returncode == 0, proc.stderr
     assert "3 runs done now, 0 finished before" in proc.stdout
     rows = (tmp_path / "runs.csv").read_text().splitlines()
@@ -99,11 +95,11 @@ def test_study_runs_in_parallel_collects_series_and_skips_finished_runs(tmp_path
     runs_seen = {ln.split(",")[0] for ln in series[1:]}
     assert runs_seen == {"still_tank-c1ki-dx0.05", "still_tank-sph-dx0.05", "still_tank-mls-dx0.05"}
     assert (tmp_path / "report.md").is_file() and (tmp_path / "probe_P_bed.png").is_file()
-    proc = _isph("study", str(TINY), "--out", str(tmp_path), "--quiet")
+    proc = isph_cli("study", str(TINY), "--out", str(tmp_path), "--quiet")
     assert proc.returncode == 0 and "0 runs done now, 3 finished before" in proc.stdout
 
 
-def test_study_killed_mid_way_finishes_on_restart_without_redoing_finished_runs(tmp_path):
+def test_study_killed_mid_way_finishes_on_restart_without_redoing_finished_runs(tmp_path, isph_cli):
     # one worker, so the runs go one after another; kill the whole process tree with SIGKILL once
     # the first run has finished and the next one has written a checkpoint
     common = ["--workers", "1", "--set", "time.t_end=0.3", "--set", "output.checkpoint_steps=10", "--quiet"]
@@ -126,7 +122,7 @@ def test_study_killed_mid_way_finishes_on_restart_without_redoing_finished_runs(
     case_stamp = (resumed / "case.toml").stat().st_mtime_ns
     total = len(list((tmp_path / "runs").glob("*/summary.json")))
     assert total < 3, "all runs had finished before the kill"
-    done = _isph("study", str(TINY), "--out", str(tmp_path), *common)
+    done = isph_cli("study", str(TINY), "--out", str(tmp_path), *common)
     assert done.returncode == 0, done.stderr
     assert f"{3 - total} runs done now, {total} finished before" in done.stdout
     assert (first / "summary.json").stat().st_mtime_ns == stamp  # not redone
@@ -220,19 +216,28 @@ def test_height_series_names_the_sensor_that_gives_the_paper_peaks(tmp_path):
     assert (tmp_path / "line" / "height_series_peaks.png").is_file()
 
 
-def test_study_runs_on_an_existing_dask_cluster_given_its_address(tmp_path):
+def test_study_runs_on_an_existing_dask_cluster_given_its_address(tmp_path, isph_cli):
     from dask.distributed import LocalCluster
 
     with LocalCluster(n_workers=1, threads_per_worker=1, processes=True, dashboard_address=":0") as cluster:
-        proc = _isph("study", str(TINY), "--out", str(tmp_path), "--scheduler", cluster.scheduler_address,
-                     "--quiet")
+        proc = isph_cli("study", str(TINY), "--out", str(tmp_path), "--scheduler", cluster.scheduler_address,
+                        "--quiet")
     assert proc.returncode == 0, proc.stderr
     assert "3 runs done now" in proc.stdout
     assert all(",completed," in r for r in (tmp_path / "runs.csv").read_text().splitlines()[1:])
 
 
-def test_a_scheduler_that_is_not_there_is_a_one_line_error(tmp_path):
-    proc = _isph("study", str(TINY), "--out", str(tmp_path), "--scheduler", "tcp://127.0.0.1:1", "--quiet")
+def test_a_scheduler_that_is_not_there_is_a_one_line_error(tmp_path, isph_cli, monkeypatch):
+    import dask.distributed
+
+    class QuickClient(dask.distributed.Client):
+        """The study's client, giving up after 1 s rather than its 10 s: the error is the same."""
+
+        def __init__(self, *args, timeout=None, **kwargs):
+            super().__init__(*args, timeout=1, **kwargs)
+
+    monkeypatch.setattr(dask.distributed, "Client", QuickClient)
+    proc = isph_cli("study", str(TINY), "--out", str(tmp_path), "--scheduler", "tcp://127.0.0.1:1", "--quiet")
     assert proc.returncode == 2, proc.stderr
     assert "could not run the study" in proc.stderr and "Traceback" not in proc.stderr
 

@@ -1,8 +1,6 @@
 """`isph validate`: the comparison with Martin & Moyce and the still-tank checks."""
 
 import math
-import subprocess
-import sys
 
 import numpy as np
 import pytest
@@ -92,23 +90,20 @@ def test_the_front_is_compared_with_pysph_sisph_before_the_impact(tmp_path):
     assert check.passed and check.value == pytest.approx(0.03, abs=2e-3)  # 3%, up to resampling
 
 
-def test_validate_still_tank_runs_compares_and_writes_its_report(tmp_path):
+def test_validate_still_tank_runs_compares_and_writes_its_report(tmp_path, isph_cli):
     out = tmp_path / "v"
-    r = subprocess.run([sys.executable, "-m", "isph.cli", "validate", "still_tank", "--out", str(out), "--quiet",
-                        "--set", "resolution.dx=0.05", "--set", "time.t_end=0.05"],
-                       capture_output=True, text=True)
+    r = isph_cli("validate", "still_tank", "--out", str(out), "--quiet", "--set", "resolution.dx=0.05", "--set",
+                 "time.t_end=0.05")
     assert r.returncode == 0, r.stdout + r.stderr
     assert "PASS  pressure" in r.stdout
     assert (out / "validation.json").exists() and (out / "plots" / "probes.png").exists()
     # the same directory can be checked again without rerunning
-    r2 = subprocess.run([sys.executable, "-m", "isph.cli", "validate", "still_tank", "--out", str(out),
-                         "--check-only"], capture_output=True, text=True)
+    r2 = isph_cli("validate", "still_tank", "--out", str(out), "--check-only")
     assert r2.returncode == 0 and "passed" in r2.stdout
 
 
-def test_validate_check_only_on_an_empty_directory_is_a_user_error(tmp_path):
-    r = subprocess.run([sys.executable, "-m", "isph.cli", "validate", "dam_break", "--out", str(tmp_path),
-                        "--check-only"], capture_output=True, text=True)
+def test_validate_check_only_on_an_empty_directory_is_a_user_error(tmp_path, isph_cli):
+    r = isph_cli("validate", "dam_break", "--out", str(tmp_path), "--check-only")
     assert r.returncode == 2 and "no case.toml" in r.stderr and "Traceback" not in r.stderr
 
 
