@@ -64,9 +64,11 @@ def paddle_cli(tmp_path_factory):
 def test_a_loop_of_steps_is_the_run_isph_run_makes_with_a_moving_wall(tmp_path, paddle_cli):
     with Simulation(_paddle(), tmp_path / "loop") as sim:
         assert sim.motion  # the piston moves
-        reports = []
+        reports, planned = [], []
         while not sim.done:
+            planned.append(sim.time_step()[0])
             reports.append(sim.step())
+            assert sim.dt == planned[-1]  # the time-step control's step is the one taken
     assert sim.status == "completed" and sim.t == pytest.approx(0.06, abs=1e-15) and len(reports) == sim.n > 20
     assert all(isinstance(r, StepReport) for r in reports)
     assert sim.summary == json.loads((tmp_path / "loop" / "summary.json").read_text())

@@ -353,12 +353,17 @@ class Simulation:
                 self._end("completed")
         return report
 
+    def time_step(self) -> tuple[float, float]:
+        """(dt, nominal) of the next step: the CFL rule's step (:func:`next_dt`) and the one taken, cut to
+        land on the end time without a sliver (:func:`_land_on`)."""
+        nominal = next_dt(self.case, self.state.speed, self.state.speed_body)
+        return _land_on(self.t_end - self.state.t, nominal), nominal
+
     def _advance(self) -> StepReport:
         """The time-step rule, the moving walls, the projection step and the callbacks of one step."""
         case, ps, s = self.case, self.particles, self.state
         t, n = s.t, s.n
-        nominal = next_dt(case, s.speed, s.speed_body)
-        dt = _land_on(case.time.t_end - t, nominal)
+        dt, nominal = self.time_step()
         if dt < case.time.dt_min and case.time.t_end - t > case.time.dt_min:
             idx, pos = fastest(ps)
             self._fail(StepCheck("time step collapsed", f"dt = {dt:.3e} s < time.dt_min = {case.time.dt_min:g} s, "
