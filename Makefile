@@ -51,8 +51,10 @@ bench: $(STAMP)
 accuracy: $(STAMP)
 	$(BIN)/isph accuracy --out runs/accuracy
 
+# the test suite in one process per core (pytest-xdist); TEST_WORKERS=0 runs it in this process alone
+TEST_WORKERS ?= auto
 test: $(STAMP)
-	$(BIN)/python -m pytest -q
+	$(BIN)/python -m pytest -q -n $(TEST_WORKERS)
 
 clean:
 	rm -rf runs .pytest_cache

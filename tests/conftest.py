@@ -1,5 +1,6 @@
 """Shared test inputs, and the `isph` command line run in this process."""
 
+import os
 import warnings
 from dataclasses import dataclass
 
@@ -30,6 +31,18 @@ def spill_case_file(tmp_path):
     path = tmp_path / "spill.toml"
     path.write_text(SPILL)
     return path
+
+
+def pytest_configure(config):
+    """Tests run in several processes (pytest -n, as `make test` does) share the cores: each process
+    computes on cores / processes Numba threads instead of all of them. Results do not depend on the
+    thread count (docs/performance.md); the tests about threads set their own."""
+    workers = os.environ.get("PYTEST_XDIST_WORKER_COUNT")
+    if workers:
+        import numba
+
+        share = (os.cpu_count() or 1) // max(1, int(workers))
+        numba.set_num_threads(max(1, min(share, numba.config.NUMBA_NUM_THREADS)))
 
 
 @dataclass

@@ -98,12 +98,14 @@ def test_dynamic_pressure_and_runup_probes_on_still_water():
 
 
 def test_a_short_tank_makes_the_solitary_wave_and_snapshots_at_listed_times(tmp_path):
-    """A 6 m tank at d/dx = 10: the piston makes its stroke, the wave reaches the 2 m gauge
-    close to the theory's time and height, and a snapshot is written at the listed time."""
+    """A 4 m tank at d/dx = 10: the piston makes its stroke, the wave reaches the 2 m gauge
+    close to the theory's time and height, and a snapshot is written at the listed time. (At 3.2 s
+    the wave's front is just reaching the end wall: a 6 m tank gave the same crest time at the gauge
+    and a crest 0.06% lower, for 1.5 times the particles.)"""
     case = load_case("solitary_wave", [
-        "resolution.dx=0.025", "time.t_end=3.2", "walls.tank.points=[[-0.1, 0.0], [6.0, 0.0], [6.0, 0.6]]",
-        "fluid.water.max=[6.0, 0.25]", "output.snapshot_interval=0", "output.snapshot_times=[2.5]",
-        "probes.G5.x=3.0", "probes.G10.x=4.0", "probes.G15.x=5.0", "probes.G20.x=5.5", "probes.G25.x=5.9",
+        "resolution.dx=0.025", "time.t_end=3.2", "walls.tank.points=[[-0.1, 0.0], [4.0, 0.0], [4.0, 0.6]]",
+        "fluid.water.max=[4.0, 0.25]", "output.snapshot_interval=0", "output.snapshot_times=[2.5]",
+        "probes.G5.x=3.0", "probes.G10.x=3.9", "probes.G15.x=3.9", "probes.G20.x=3.9", "probes.G25.x=3.9",
         "output.checkpoint_interval=0"])
     run_case(case, tmp_path, progress=False)
     from isph.runtime.io import read_probes, read_pvd
