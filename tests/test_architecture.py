@@ -103,3 +103,30 @@ def test_no_import_cycle():
 def test_the_cycle_search_finds_a_cycle_of_three_and_none_in_a_chain():
     assert find_cycle({"a": {"b"}, "b": {"c"}, "c": {"a"}}) == ["a", "b", "c", "a"]
     assert find_cycle({"a": {"b", "c"}, "b": {"c"}, "c": set()}) is None
+
+
+# ------------------------------------------------------------------------------------------ function length
+
+#: issue 13: the step and the run loop read as a short sequence of named parts
+FUNCTION_LIMIT = 60
+SHORT_LAYERS = ("solver", "runtime")
+
+
+def _long_functions(path: Path, limit: int = FUNCTION_LIMIT) -> list[str]:
+    """Functions (methods, Numba kernels, nested functions) longer than ``limit`` lines, def to last line."""
+    return [f"{n.name} (line {n.lineno}): {n.end_lineno - n.lineno + 1} lines"
+            for n in ast.walk(ast.parse(path.read_text()))
+            if isinstance(n, (ast.FunctionDef, ast.AsyncFunctionDef)) and n.end_lineno - n.lineno + 1 > limit]
+
+
+@pytest.mark.parametrize("path", sorted(p for layer in SHORT_LAYERS for p in (SRC / layer).glob("*.py")),
+                         ids=lambda p: f"{p.parent.name}/{p.name}")
+def test_no_function_of_the_solver_and_run_layers_is_over_60_lines(path):
+    long = _long_functions(path)
+    assert not long, f"{path.parent.name}/{path.name}: " + "; ".join(long)
+
+
+def test_the_length_count_sees_a_long_function(tmp_path):
+    f = tmp_path / "m.py"
+    f.write_text("def f():\n" + "    x = 1\n" * 70)
+    assert _long_functions(f) == ["f (line 1): 71 lines"]

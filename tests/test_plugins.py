@@ -2,7 +2,6 @@
 and runs; an unknown name is a one-line error naming the choices; every method switch of the schema maps to a
 registered plug-in; "off" is a no-op object."""
 
-import ast
 import dataclasses
 from pathlib import Path
 
@@ -162,10 +161,3 @@ def test_off_is_a_no_op_object(key):
     u = np.ones((3, 2))
     assert (off.apply(None, u, 3, None) == 0 and (u == 1).all()) if attr == "collisions" else \
         off.shift(None, None, None, None, 1e-3) == (0.0, 0.0)
-
-
-def test_no_function_of_the_solver_is_over_60_lines():
-    long = [f"{p.name}:{n.name} ({n.end_lineno - n.lineno + 1})" for p in sorted(SOLVER.glob("*.py"))
-            for n in ast.walk(ast.parse(p.read_text())) if isinstance(n, ast.FunctionDef)
-            and n.end_lineno - n.lineno + 1 > 60]
-    assert not long, long
