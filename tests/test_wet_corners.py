@@ -75,3 +75,32 @@ def test_the_bed_under_a_piston_stays_dry_its_foot_is_wet_and_no_wall_top_turns_
     piston = ps.wall_id[ps.wall] == 1
     assert wet[piston & (wx[:, 1] < 0.25 - dx)].all()
     assert not wet[wx[:, 1] > 0.25].any()  # the tops of the piston and the end wall stay dry
+
+
+@pytest.mark.parametrize("rows", ["extrapolated", "neumann"])
+def test_every_dummy_of_the_still_tank_is_hydrostatic_corners_included(rows):
+    # p_d = p_w + c_d with the wall particles at rho0 g (d - y_w) must give rho0 g (d - y_d) at every
+    # dummy: the normal-projected offset gave the dummies beside a corner rho0 g dx/2 too much or too
+    # little (5003 Pa beside 4954 and 5052 Pa), the corner's fluid drifted (docs/solver-notes.md)
+    from isph.solver.walls import dummy_pressure_offset, fill_dummy_pressure
+
+    case = load_case("still_tank", [f"solver.walls.pressure={rows!r}"])
+    depth = case.fluid[0].max[1]
+    ps = build_particles(case)
+    model = Model.from_case(case)
+    p = np.zeros(ps.n)
+    p[ps.wall] = RHO_G * (depth - ps.x[ps.wall, 1])
+    fill_dummy_pressure(p, ps, dummy_pressure_offset(ps, model.gravity, model.rho0))
+    np.testing.assert_allclose(p[ps.dummy], RHO_G * (depth - ps.x[ps.dummy, 1]), rtol=1e-12, atol=1e-9)
+
+
+def test_the_fluid_in_the_still_tank_corners_stays_at_rest():
+    # before the dummy fix the corner particle was pushed into the corner: 1.5e-3 m/s after 0.15 s
+    case = load_case("still_tank")
+    ps = build_particles(case)
+    model = Model.from_case(case)
+    timer = StageTimer()
+    for _ in range(100):
+        step(ps, model, case.time.dt, timer)
+    speed = np.linalg.norm(ps.u[:ps.n_fluid], axis=1)
+    assert speed.max() < 1e-4, (speed.max(), ps.x[np.argmax(speed)])

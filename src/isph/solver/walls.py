@@ -26,16 +26,21 @@ U = numba.uint64
 
 
 def dummy_pressure_offset(ps: ParticleSet, gravity: np.ndarray, rho0: float) -> np.ndarray:
-    """(N,) c_d for dummy particles (zero elsewhere)."""
+    """(N,) c_d = rho0 (g - a_w) . (r_d - r_w) for dummy particles, zero elsewhere (docs/method.md §6.5).
+
+    The whole displacement from the owning wall particle, not its part along the normal: behind a
+    straight wall the two are the same (a dummy lies on its wall particle's normal), but in a tank's
+    corner the dummies beside the corner particle (diagonal normal) got rho0 g dx/2 too much on one
+    side and too little on the other, and the corner's fluid particle drifted at 2.5e-3 m/s in still
+    water (docs/solver-notes.md).
+    """
     out = np.zeros(ps.n)
     d = ps.dummy
     if ps.n_dummy == 0:
         return out
     owner = ps.owner[d]
-    n = ps.normal[d]
     g_eff = gravity[None, :] - ps.a_wall[owner]
-    s = np.einsum("ij,ij->i", ps.x[d] - ps.x[owner], n)
-    out[d] = rho0 * np.einsum("ij,ij->i", g_eff, n) * s
+    out[d] = rho0 * np.einsum("ij,ij->i", g_eff, ps.x[d] - ps.x[owner])
     return out
 
 
