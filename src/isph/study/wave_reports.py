@@ -147,7 +147,8 @@ def plot_profiles(entries, path: Path) -> Path:
         ax.set_ylabel("eta / A")
         ax.set_ylim(-0.2, 1.25)
         ax.grid(alpha=0.3)
-        ax.legend(fontsize=7, loc="upper left")
+        if ax.get_legend_handles_labels()[0]:  # a panel with no frame at t (the run failed before) has none
+            ax.legend(fontsize=7, loc="upper left")
     axes[-1, 0].set_xlabel("x (m)")
     return _save(fig, path)
 
