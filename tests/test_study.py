@@ -251,3 +251,20 @@ def test_probe_files_of_runs_in_progress_read_without_error(tmp_path):
     (tmp_path / "probes.csv").write_text("t,G1\n0,0.0\n0.01,0.5\n0.02,0.")
     header, data = read_probes(tmp_path)
     assert header == ["t", "G1"] and data.shape == (2, 2) and data[-1, 1] == 0.5
+
+
+def test_the_time_step_study_crosses_two_time_steps_with_two_surface_rules_and_nothing_else():
+    from isph.setup.config import case_to_dict
+
+    cases = resolve_cases(load_study("solitary_time_step"))
+    assert sorted((c.time.dt, c.solver.free_surface.pressure) for c in cases.values()) == [
+        (5e-4, "extrapolated"), (5e-4, "zero"), (1e-3, "extrapolated"), (1e-3, "zero")]
+
+    def rest(case):  # everything but the two settings the study varies
+        d = case_to_dict(case)
+        d["time"].pop("dt")
+        d["solver"]["free_surface"].pop("pressure")
+        return d
+
+    base = rest(load_case("solitary_wave", ["resolution.dx=0.025", "time.t_end=11.0"]))
+    assert all(rest(c) == base for c in cases.values())

@@ -561,8 +561,10 @@ def _validate_paper_rules(args, overrides: list[str], checks) -> None:
 def _cmd_cases(args) -> int:
     from .setup.cases import builtin_cases
 
-    for name, description in builtin_cases().items():
-        print(f"{name:16s} {description}")
+    entries = builtin_cases()
+    width = max(map(len, entries), default=0)
+    for name, description in entries.items():
+        print(f"{name:{width}s}  {description}")
     return 0
 
 
@@ -633,8 +635,10 @@ def _add_study(sub) -> None:
 def _cmd_studies(args) -> int:
     from .study.runner import builtin_studies
 
-    for name, description in builtin_studies().items():
-        print(f"{name:16s} {description}")
+    entries = builtin_studies()
+    width = max(map(len, entries), default=0)
+    for name, description in entries.items():
+        print(f"{name:{width}s}  {description}")
     return 0
 
 
