@@ -38,11 +38,10 @@ from .tools import (
     fmt,
     md_table,
     normalised_series,
+    paired_runs,
     paper_cells,
     paper_columns,
     paper_partners,
-    paper_status,
-    partner_of,
     pressure_units,
     probe_series,
     write_csv,
@@ -273,11 +272,7 @@ def report_zhou_paper_rules(study, cases: dict[str, Case], out_dir: Path, ref: d
                 fmt(m.error), fmt(m.peak, ".2f")]
 
     rows_2d, rows_p = [], []
-    for run, case, run_dir, summary in default_runs(study, cases, out_dir):
-        entry = partner_of(run, partners)
-        if entry is None:
-            continue
-        status = paper_status(entry)
+    for run, case, run_dir, summary, entry, status in paired_runs(study, cases, out_dir):
         label = [run.run_id, case.solver.scheme, f"{column_geometry(case)[2] / case.resolution.dx:.0f}"]
         mine = at_sensors(case, run_dir)
         theirs = at_sensors(entry[1], entry[2]) if status is None else None
@@ -398,13 +393,8 @@ def _height_entries(study, cases, out_dir, sensor):
 
 def _height_paper_rules(study, cases, out_dir, rep: Report) -> str:
     """Each sensor's peak and its time beside the paper-rules run of the same H/L and dx."""
-    partners = paper_partners(study, cases, out_dir)
     rows = []
-    for run, case, run_dir, summary in default_runs(study, cases, out_dir):
-        entry = partner_of(run, partners)
-        if entry is None:
-            continue
-        status = paper_status(entry)
+    for run, case, run_dir, summary, entry, status in paired_runs(study, cases, out_dir):
         for sensor in HEIGHT_SENSORS:
             mine = _height_entry(run, case, run_dir, summary, sensor)
             if mine is None:

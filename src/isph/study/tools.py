@@ -190,6 +190,16 @@ def partner_of(run, partners: dict):
     return partners.get(paper_pair_key(run))
 
 
+def paired_runs(study, cases, out_dir):
+    """(run, case, run dir, summary, paper-rules entry, its status) of every default run that has a
+    paper-rules partner (:func:`partner_of`); the status is None when that run completed."""
+    partners = paper_partners(study, cases, out_dir)
+    for run, case, run_dir, summary in default_runs(study, cases, out_dir):
+        entry = partner_of(run, partners)
+        if entry is not None:
+            yield run, case, run_dir, summary, entry, paper_status(entry)
+
+
 def paper_status(entry) -> str | None:
     """None if the paper-rules run completed; else 'failed at t = ... s', 'not finished' or 'not run'."""
     return run_status(entry[3] if entry is not None else None)

@@ -33,6 +33,7 @@ from .tools import (
     default_runs,
     fmt,
     md_table,
+    paired_runs,
     paper_cells,
     paper_columns,
     paper_partners,
@@ -402,7 +403,6 @@ def report_solitary_impact(study, cases: dict[str, Case], out_dir: Path) -> Repo
 
 def _impact_paper_rules(study, cases, out_dir: Path, rep: Report) -> str:
     """Reflected crest, peak pressures and run-up of each default run beside its paper-rules run."""
-    partners = paper_partners(study, cases, out_dir)
 
     def values(case, run_dir):
         m = impact_metrics(case, run_dir)
@@ -411,11 +411,7 @@ def _impact_paper_rules(study, cases, out_dir: Path, rep: Report) -> str:
                 fmt(m.get("runup", {}).get("R"), ".3f")]
 
     rows = []
-    for run, case, run_dir, _ in default_runs(study, cases, out_dir):
-        entry = partner_of(run, partners)
-        if entry is None:
-            continue
-        status = paper_status(entry)
+    for run, case, run_dir, _, entry, status in paired_runs(study, cases, out_dir):
         angles = [w.end_angle for w in case.walls if w.end_angle is not None]
         rows.append([run.run_id, f"{angles[0] if angles else 90.0:g}"] + paper_cells(
             values(case, run_dir), values(entry[1], entry[2]) if status is None else None, status))
