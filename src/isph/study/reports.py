@@ -5,6 +5,7 @@
   Buchner's measurement - the paper's Figs. 7-9 (:mod:`isph.study.dam_break_reports`).
 * ``height_series``: the paper's Fig. 6 (:mod:`isph.study.dam_break_reports`).
 * ``solitary_wave``, ``solitary_impact``: Figs. 10-17 (:mod:`isph.study.wave_reports`).
+* ``solitary_convergence``: the solitary crest against d/dx, dt and alpha (:mod:`isph.study.wave_convergence`).
 
 A report is a function ``(study, cases, out_dir) -> Report`` (:mod:`isph.study.tools`); adding one
 is a function and a line in ``REPORTS``.
@@ -18,11 +19,12 @@ from pathlib import Path
 from ..setup.config import Case
 from .dam_break_reports import report_height_series, report_impact_pressure, report_probes
 from .tools import Report, collect, finished_runs, fmt, md_table
+from .wave_convergence import report_solitary_convergence
 from .wave_reports import report_solitary_impact, report_solitary_wave
 
 REPORTS = {"probes": report_probes, "impact_pressure": report_impact_pressure,
            "height_series": report_height_series, "solitary_wave": report_solitary_wave,
-           "solitary_impact": report_solitary_impact}
+           "solitary_impact": report_solitary_impact, "solitary_convergence": report_solitary_convergence}
 
 
 def write_report(study, cases: dict[str, Case], out_dir: Path) -> Report:
