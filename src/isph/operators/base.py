@@ -4,7 +4,8 @@ Every scheme turns a :class:`~isph.operators.stencil.Stencil` into a
 :class:`GradientOperator`: two sparse matrices ``Gx``, ``Gy`` with the sparsity
 of the neighbour lists, so that ``(df/dx)_i = sum_j Gx_ij f_j``. The geometric
 work is done once per particle configuration in :meth:`GradientScheme.prepare`;
-applying the operator to any field is then two sparse products.
+applying the operator to any field is then one compiled pass over the pairs that
+sums both components (the two matrices share their sparsity).
 """
 
 from __future__ import annotations
@@ -12,10 +13,28 @@ from __future__ import annotations
 from abc import ABC, abstractmethod
 from dataclasses import dataclass
 
+import numba
 import numpy as np
 import scipy.sparse as sp
 
 from .stencil import Stencil
+
+#: unsigned indices in the hot loop (no negative-index wrap-around test)
+U = numba.uint64
+
+
+@numba.njit(cache=True, parallel=True)
+def _apply_gradient(offsets, indices, cx, cy, f, out):
+    """out[i] = (sum_k cx[k] f[j_k], sum_k cy[k] f[j_k]) over the pairs k of row i, summed in pair order."""
+    for i in numba.prange(out.shape[0]):
+        sx = 0.0
+        sy = 0.0
+        for k in range(U(offsets[i]), U(offsets[i + 1])):
+            fj = f[U(indices[k])]
+            sx += cx[k] * fj
+            sy += cy[k] * fj
+        out[i, 0] = sx
+        out[i, 1] = sy
 
 
 @dataclass(frozen=True)
@@ -23,17 +42,36 @@ class GradientOperator:
     """A prepared gradient: ``gradient(f)[i] = (sum_j Gx_ij f_j, sum_j Gy_ij f_j)``.
 
     Attributes:
-        gx, gy: (N, N) CSR matrices.
-        fallback: (N,) bool, True where the scheme's stencil was rank-deficient
+        offsets, indices: the CSR rows (n_rows + 1,) and neighbour indices of the pairs.
+        cx, cy: the pair coefficients of d/dx and d/dy (the data of Gx and Gy).
+        n_cols: number of particles (the columns of Gx and Gy).
+        fallback: (n_rows,) bool, True where the scheme's stencil was rank-deficient
             and a safe row was used instead: SFDI (eqs. 17-20) for C1_KI and MLS,
             standard SPH (eq. 31) where SFDI is rank-deficient too (docs/method.md §7.6).
         scheme: name of the scheme that built the operator.
     """
 
-    gx: sp.csr_matrix
-    gy: sp.csr_matrix
+    offsets: np.ndarray
+    indices: np.ndarray
+    cx: np.ndarray
+    cy: np.ndarray
+    n_cols: int
     fallback: np.ndarray
     scheme: str
+
+    @property
+    def n_rows(self) -> int:
+        return len(self.offsets) - 1
+
+    @property
+    def gx(self) -> sp.csr_matrix:
+        """Gx as a sparse matrix (n_rows, n_cols)."""
+        return sp.csr_matrix((self.cx, self.indices[:len(self.cx)], self.offsets), shape=(self.n_rows, self.n_cols))
+
+    @property
+    def gy(self) -> sp.csr_matrix:
+        """Gy as a sparse matrix (n_rows, n_cols)."""
+        return sp.csr_matrix((self.cy, self.indices[:len(self.cy)], self.offsets), shape=(self.n_rows, self.n_cols))
 
     @property
     def n_fallback(self) -> int:
@@ -42,19 +80,12 @@ class GradientOperator:
 
     def gradient(self, f: np.ndarray) -> np.ndarray:
         """(n_rows, 2) gradient of the particle field ``f`` (N,)."""
-        f = np.asarray(f, dtype=np.float64)
-        out = np.empty((self.gx.shape[0], 2))
-        out[:, 0] = self.gx @ f
-        out[:, 1] = self.gy @ f
+        f = np.ascontiguousarray(f, dtype=np.float64)
+        if f.shape != (self.n_cols,):
+            raise ValueError(f"a field of {f.shape} values for a gradient over {self.n_cols} particles")
+        out = np.empty((self.n_rows, 2))
+        _apply_gradient(self.offsets, self.indices, self.cx, self.cy, f, out)
         return out
-
-
-def csr_from_stencil(stencil: Stencil, data: np.ndarray, n_rows: int | None = None) -> sp.csr_matrix:
-    """A CSR matrix with the sparsity of the stencil's first ``n_rows`` rows and the given pair data."""
-    nl = stencil.neighbours
-    n_rows = nl.n if n_rows is None else n_rows
-    nnz = int(nl.offsets[n_rows])
-    return sp.csr_matrix((data[:nnz], nl.indices[:nnz], nl.offsets[:n_rows + 1]), shape=(n_rows, nl.n))
 
 
 class GradientScheme(ABC):
@@ -80,8 +111,7 @@ class GradientScheme(ABC):
         cy = np.empty(nnz)
         fallback = np.zeros(n_rows, dtype=np.bool_)
         self._fill(stencil, offsets, cx, cy, fallback)
-        return GradientOperator(csr_from_stencil(stencil, cx, n_rows), csr_from_stencil(stencil, cy, n_rows),
-                                fallback, self.name)
+        return GradientOperator(offsets, nl.indices, cx, cy, nl.n, fallback, self.name)
 
     @abstractmethod
     def _fill(self, stencil: Stencil, offsets: np.ndarray, cx: np.ndarray, cy: np.ndarray,

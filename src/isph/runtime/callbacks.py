@@ -34,6 +34,7 @@ every callback has accepted the step): :class:`StepChecks` (the stability and do
 
 from __future__ import annotations
 
+import math
 import time
 import warnings
 from dataclasses import dataclass
@@ -118,11 +119,13 @@ def check_state(ps: ParticleSet, before_x: np.ndarray, domain, dt: float, h: flo
     the domain, and a Courant number max|u| dt / h above 1 (particles jumping over their
     neighbours: the neighbour lists and the projection no longer hold; docs/method.md §10.2)."""
     nf = ps.n_fluid
-    bad = ~np.isfinite(ps.x).all(axis=1) | ~np.isfinite(ps.u).all(axis=1) | ~np.isfinite(ps.p)
-    if bad.any():
-        idx = np.flatnonzero(bad)
-        return StepCheck("non-finite values", f"{len(idx)} particles with NaN or infinite x, u or p "
-                         "(positions before the step)", idx[:NAMED], before_x[idx[:NAMED]])
+    # the sums are finite when every value is (a sum that overflows only sends it to the full check)
+    if not (math.isfinite(ps.x.sum()) and math.isfinite(ps.u.sum()) and math.isfinite(ps.p.sum())):
+        bad = ~np.isfinite(ps.x).all(axis=1) | ~np.isfinite(ps.u).all(axis=1) | ~np.isfinite(ps.p)
+        if bad.any():
+            idx = np.flatnonzero(bad)
+            return StepCheck("non-finite values", f"{len(idx)} particles with NaN or infinite x, u or p "
+                             "(positions before the step)", idx[:NAMED], before_x[idx[:NAMED]])
     far = domain.far(ps.x[:nf])
     if far.any():
         idx = np.flatnonzero(far)

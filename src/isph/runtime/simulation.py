@@ -155,6 +155,8 @@ class _Domain:
         return x[:, 1] < self.floor
 
     def far(self, x: np.ndarray) -> np.ndarray:
+        if len(x) and (x.min(axis=0) >= self.far_lo).all() and (x.max(axis=0) <= self.far_hi).all():
+            return np.zeros(len(x), dtype=bool)  # the common case, without the (n, 2) temporaries
         return ((x < self.far_lo) | (x > self.far_hi)).any(axis=1)
 
 
