@@ -38,16 +38,23 @@ def _leaves(d, prefix=""):
 
 
 @pytest.mark.parametrize("name", sorted(builtin_cases()))
-def test_the_paper_rules_change_exactly_the_three_boundary_settings(name):
+def test_the_paper_rules_change_exactly_the_paper_settings(name):
     default = _leaves(case_to_dict(load_case(name)))
     paper = _leaves(case_to_dict(load_case(name, RULES)))
     assert paper["solver.walls.pressure"] == "neumann"
     assert paper["solver.free_surface.pressure"] == "zero"
     assert paper["solver.shifting.enabled"] is False
+    assert paper["solver.ppe.alpha"] == 0.01
+    rules = {"solver.walls.pressure", "solver.free_surface.pressure", "solver.shifting.enabled", "solver.ppe.alpha"}
     changed = {k for k in default.keys() | paper.keys() if default.get(k) != paper.get(k)}
-    assert changed <= {"solver.walls.pressure", "solver.free_surface.pressure", "solver.shifting.enabled"}
-    # the defaults depart from the paper in the first two everywhere (the wave cases already do not shift)
-    assert {"solver.walls.pressure", "solver.free_surface.pressure"} <= changed
+    assert changed <= rules
+    # the defaults depart from the paper's wall rows everywhere; the dam breaks and the still tank also in the
+    # surface value, the solitary-wave propagation cases in alpha instead (they use the paper's p = 0)
+    assert "solver.walls.pressure" in changed
+    if name.startswith("solitary_wave"):
+        assert "solver.ppe.alpha" in changed and "solver.free_surface.pressure" not in changed
+    else:
+        assert "solver.free_surface.pressure" in changed and "solver.ppe.alpha" not in changed
 
 
 @pytest.mark.parametrize("name", ["impact_pressure", "height_series", "solitary_wave", "solitary_impact"])
@@ -62,15 +69,16 @@ def test_every_built_in_study_pairs_each_paper_rules_run_with_one_default_run(na
     for run in study.runs:
         if is_paper_rules(run):
             s = cases[run.run_id].solver
-            assert (s.walls.pressure, s.free_surface.pressure, s.shifting.enabled) == ("neumann", "zero", False)
+            assert (s.walls.pressure, s.free_surface.pressure, s.shifting.enabled, s.ppe.alpha) == (
+                "neumann", "zero", False, 0.01)
 
 
 def test_a_variant_that_sets_one_rule_is_not_paired_as_the_default():
-    study = load_study("solitary_wave")  # 'pzero' sets p = 0 only, 'shifting' turns shifting on
+    study = load_study("solitary_wave")  # 'alpha' sets alpha = 0.01 only, 'shifting' turns shifting on
     partners = paper_partners(study, {r.run_id: None for r in study.runs}, "/nonexistent")
     by_id = {r.run_id: partner_of(r, partners) for r in study.runs if not is_paper_rules(r)}
     assert by_id["solitary_wave-c1ki-dx0.025"] is not None
-    assert by_id["solitary_wave-c1ki-dx0.025-pzero"] is None and by_id["solitary_wave-c1ki-dx0.025-shifting"] is None
+    assert by_id["solitary_wave-c1ki-dx0.025-alpha"] is None and by_id["solitary_wave-c1ki-dx0.025-shifting"] is None
     assert by_id["solitary_wave-c1ki-dx0.01"] is None  # no paper-rules run at d/dx = 25
 
 

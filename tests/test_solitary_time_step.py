@@ -78,3 +78,12 @@ def test_convergence_report_checks_the_alpha_zero_runs_that_differ_only_in_dt():
     rep = Report()
     _time_families([_metrics(1e-3, 0.0, 0.97), _metrics(5e-4, 0.0, 0.975)], rep)
     assert not rep.checks[0].passed  # 0.5 points apart is not converged
+
+
+def test_wave_report_labels_what_a_run_changes_against_its_case():
+    from isph.study.wave_reports import variant
+
+    assert variant(load_case("solitary_wave")) == ""  # its own defaults: p = 0, alpha = 0, no shifting
+    old = load_case("solitary_wave", ["solver.ppe.alpha=0.01", "solver.free_surface.pressure=extrapolated"])
+    assert variant(old) == "surface extrapolated, alpha = 0.01"
+    assert variant(load_case("solitary_wave", ["solver.shifting.enabled=true"])) == "shifting"

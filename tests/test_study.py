@@ -266,5 +266,6 @@ def test_the_time_step_study_crosses_two_time_steps_with_two_surface_rules_and_n
         d["solver"]["free_surface"].pop("pressure")
         return d
 
-    base = rest(load_case("solitary_wave", ["resolution.dx=0.025", "time.t_end=11.0"]))
+    # with the paper's alpha = 0.01 (the runs of docs/validation.md's first table; the case now defaults to 0)
+    base = rest(load_case("solitary_wave", ["resolution.dx=0.025", "time.t_end=11.0", "solver.ppe.alpha=0.01"]))
     assert all(rest(c) == base for c in cases.values())

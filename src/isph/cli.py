@@ -454,8 +454,8 @@ def _add_validate(sub) -> None:
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.add_argument("--paper-rules", action="store_true",
                    help=f"also run the case with the paper's boundary rules ({', '.join(PAPER_RULES)}: Neumann wall "
-                        f"rows, p = 0 on the surface, no shifting) into DIR/{PAPER_RULES_DIR} and print its checks "
-                        "as a second column beside the default's ('failed at t = ...' where that run became "
+                        f"rows, p = 0 on the surface, no shifting, alpha = 0.01) into DIR/{PAPER_RULES_DIR} and print "
+                        "its checks as a second column beside the default's ('failed at t = ...' where that run became "
                         "unstable); the exit status is the default run's. With --check-only, the run already in "
                         f"DIR/{PAPER_RULES_DIR}")
     p.set_defaults(func=_cmd_validate)

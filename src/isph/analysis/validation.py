@@ -14,7 +14,7 @@ Each check compares the files a run wrote (probes.csv, the last snapshot, case.t
 directory can be validated again without rerunning (``isph validate --check-only``).
 
 Beside the default, a run with the paper's boundary rules (:data:`PAPER_RULES`: Neumann wall rows
-eq. (16), p = 0 on surface particles, no shifting; docs/method.md §14) shows what each departure buys
+eq. (16), p = 0 on surface particles, no shifting, alpha = 0.01; docs/method.md §14) shows what each departure buys
 (``isph validate --paper-rules``; a run that became unstable is reported as failed at its time).
 """
 
@@ -41,9 +41,11 @@ STILL_PRESSURE_TOLERANCE = 0.02
 STILL_SPEED_FACTOR = 1e-3
 VALIDATED = ("still_tank", "dam_break")
 #: the paper's boundary rules as case overrides (docs/method.md §14: the wall rows of eq. (16), §6.2; p = 0 on
-#: surface particles, §5.5; no shifting, §9.1). The other departures (collisions, tension release, the wall guard,
-#: the corrected Laplacian, ...) are safety nets or operator choices and stay at their defaults.
-PAPER_RULES = ("solver.walls.pressure=neumann", "solver.free_surface.pressure=zero", "solver.shifting.enabled=false")
+#: surface particles, §5.5; no shifting, §9.1), and its source weight alpha = 0.01 of eq. (11) (the wave cases
+#: default to alpha = 0, §4.3). The other departures (collisions, tension release, the wall guard, the corrected
+#: Laplacian, ...) are safety nets or operator choices and stay at their defaults.
+PAPER_RULES = ("solver.walls.pressure=neumann", "solver.free_surface.pressure=zero", "solver.shifting.enabled=false",
+               "solver.ppe.alpha=0.01")
 PAPER_RULE_KEYS = tuple(rule.split("=", 1)[0] for rule in PAPER_RULES)
 #: the sub-directory of an ``isph validate --paper-rules`` run directory that holds the paper-rules run
 PAPER_RULES_DIR = "paper_rules"

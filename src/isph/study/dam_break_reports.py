@@ -291,8 +291,8 @@ def report_zhou_paper_rules(study, cases: dict[str, Case], out_dir: Path, ref: d
     rep.tables.append(write_csv(Path(out_dir) / "zhou_paper_rules_2d.csv", h2d, rows_2d))
     rep.tables.append(write_csv(Path(out_dir) / "zhou_paper_rules_tank.csv", hp, rows_p))
     return ("## The paper's boundary rules beside the default\n\nThe same run with the paper's boundary rules "
-            "(Neumann wall rows, p = 0 on surface particles, no shifting); each default value is followed by the "
-            "paper-rules one, or by 'failed at t = ...' where that run did not complete.\n\n"
+            "(Neumann wall rows, p = 0 on surface particles, no shifting, alpha = 0.01); each default value is "
+            "followed by the paper-rules one, or by 'failed at t = ...' where that run did not complete.\n\n"
             "### At P1-P4 against De Courcy\n\n" + md_table(h2d, rows_2d)
             + "\n\n### At P against Buchner's measurement\n\n" + md_table(hp, rows_p) + "\n\n")
 
@@ -409,7 +409,7 @@ def _height_paper_rules(study, cases, out_dir, rep: Report) -> str:
     header = ["run", "sensor", "H/L", "dx (m)", "N"] + paper_columns(["peak p/(rho g L)", "at t sqrt(g/L)"]) + ["paper"]
     rep.tables.append(write_csv(Path(out_dir) / "height_series_paper_rules.csv", header, rows))
     return ("### The paper's boundary rules beside the default\n\nThe same run with Neumann wall rows, p = 0 on "
-            "surface particles and no shifting ('failed at t = ...' where it did not complete).\n\n"
+            "surface particles, no shifting and alpha = 0.01 ('failed at t = ...' where it did not complete).\n\n"
             + md_table(header, rows) + "\n")
 
 

@@ -80,13 +80,20 @@ def _frame_at(run_dir: Path, t: float):
 
 
 def variant(case: Case) -> str:
-    """What a run changes against the paper's settings of the case: '' (the case's defaults), 'shifting',
-    'surface p = 0' (the paper's surface condition instead of the extrapolated default)."""
+    """What a run changes against its built-in case's settings: '' (the case's defaults), 'shifting',
+    'surface p = 0' / 'surface extrapolated', 'alpha = ...' (the density-invariance weight). A case that is
+    not built in is compared with the settings of ``solitary_wave``."""
+    from ..setup.cases import builtin_cases, load_case
+
+    ref = load_case(case.name if case.name in builtin_cases() else "solitary_wave").solver
+    sol = case.solver
     parts = []
-    if case.solver.shifting.enabled:
-        parts.append("shifting")
-    if case.solver.free_surface.pressure == "zero":
-        parts.append("surface p = 0")
+    if sol.shifting.enabled != ref.shifting.enabled:
+        parts.append("shifting" if sol.shifting.enabled else "no shifting")
+    if sol.free_surface.pressure != ref.free_surface.pressure:
+        parts.append("surface p = 0" if sol.free_surface.pressure == "zero" else f"surface {sol.free_surface.pressure}")
+    if sol.ppe.alpha != ref.ppe.alpha:
+        parts.append(f"alpha = {sol.ppe.alpha:g}")
     return ", ".join(parts)
 
 
@@ -279,7 +286,7 @@ def _wave_paper_rules(study, cases, out_dir: Path, rep: Report) -> str:
                                                                             f"E at {ERROR_TIME:g} s (% A)"])
     rep.tables.append(write_csv(out_dir / "solitary_wave_paper_rules.csv", header, rows))
     return ("### The paper's boundary rules beside the default\n\nThe same run with Neumann wall rows, p = 0 on "
-            "surface particles and no shifting ('failed at t = ...' where it did not complete).\n\n"
+            "surface particles, no shifting and alpha = 0.01 ('failed at t = ...' where it did not complete).\n\n"
             + md_table(header, rows) + "\n\n")
 
 
@@ -421,6 +428,6 @@ def _impact_paper_rules(study, cases, out_dir: Path, rep: Report) -> str:
                                                           "P2 peak (Pa)", "run-up R (m)"])
     rep.tables.append(write_csv(out_dir / "solitary_impact_paper_rules.csv", header, rows))
     return ("### The paper's boundary rules beside the default\n\nThe same run with Neumann wall rows, p = 0 on "
-            "surface particles and no shifting ('failed at t = ...' where it did not complete).\n\n"
+            "surface particles, no shifting and alpha = 0.01 ('failed at t = ...' where it did not complete).\n\n"
             + md_table(header, rows) + "\n\n")
 
