@@ -75,7 +75,7 @@ def _time_families(metrics: list[dict], rep: Report) -> list[list]:
 
 def plot_crests(metrics: list[dict], path: Path) -> Path:
     """Crest height along the tank, one line per run, labelled by what sets the loss."""
-    fig, ax = plt.subplots(figsize=(8, 4.5))
+    fig, ax = plt.subplots(figsize=(11, 4.8))
     for m in sorted(metrics, key=lambda m: (m["alpha"], m["d_over_dx"], -m["dt"])):
         gs = sorted((g for g in m["gauges"].values() if math.isfinite(g["time"])), key=lambda g: g["x"])
         ls = "-" if m["alpha"] == 0 else "--"
@@ -85,7 +85,8 @@ def plot_crests(metrics: list[dict], path: Path) -> Path:
     ax.set_xlabel("gauge x (m)")
     ax.set_ylabel("crest height (% of A)")
     ax.grid(alpha=0.3)
-    ax.legend(fontsize=6.5)
+    ax.legend(fontsize=6.5, loc="center left", bbox_to_anchor=(1.01, 0.5))  # beside the axes: no line hidden
+    fig.tight_layout()
     return _save(fig, path)
 
 
