@@ -249,5 +249,6 @@ def test_spray_metres_above_the_tank_is_not_a_blow_up_but_fluid_thrown_far_is():
     spray = np.array([[1.99, 3.51], [2.5, 6.0]])  # a run-up jet's drops (make run met the first)
     assert not domain.far(spray).any()
     assert domain.far(np.array([[1.0, 1e3], [-1e3, 0.5]])).all()
-    assert domain.far(np.array([[1.0, 0.5], [1.0, 1e3], [np.nan, 0.5]])).tolist() == [False, True, False]  # per particle
+    # per particle, not only 'none' (the fast path)
+    assert domain.far(np.array([[1.0, 0.5], [1.0, 1e3], [np.nan, 0.5]])).tolist() == [False, True, False]
     assert domain.removed(np.array([[2.5, -0.2]])).all() and not domain.removed(np.array([[1.0, 0.01]])).any()
