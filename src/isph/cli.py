@@ -558,14 +558,18 @@ def _validate_paper_rules(args, overrides: list[str], checks) -> None:
     print(format_paper_rules(comparison))
 
 
-def _cmd_cases(args) -> int:
-    from .setup.cases import builtin_cases
-
-    entries = builtin_cases()
+def _print_listing(entries: dict[str, str]) -> int:
+    """One line per name, the descriptions aligned after the longest name."""
     width = max(map(len, entries), default=0)
     for name, description in entries.items():
         print(f"{name:{width}s}  {description}")
     return 0
+
+
+def _cmd_cases(args) -> int:
+    from .setup.cases import builtin_cases
+
+    return _print_listing(builtin_cases())
 
 
 def _cmd_check(args) -> int:
@@ -635,11 +639,7 @@ def _add_study(sub) -> None:
 def _cmd_studies(args) -> int:
     from .study.runner import builtin_studies
 
-    entries = builtin_studies()
-    width = max(map(len, entries), default=0)
-    for name, description in entries.items():
-        print(f"{name:{width}s}  {description}")
-    return 0
+    return _print_listing(builtin_studies())
 
 
 def _cmd_study(args) -> int:

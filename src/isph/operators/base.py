@@ -15,7 +15,6 @@ from dataclasses import dataclass
 
 import numba
 import numpy as np
-import scipy.sparse as sp
 
 from .stencil import Stencil
 
@@ -62,16 +61,6 @@ class GradientOperator:
     @property
     def n_rows(self) -> int:
         return len(self.offsets) - 1
-
-    @property
-    def gx(self) -> sp.csr_matrix:
-        """Gx as a sparse matrix (n_rows, n_cols)."""
-        return sp.csr_matrix((self.cx, self.indices[:len(self.cx)], self.offsets), shape=(self.n_rows, self.n_cols))
-
-    @property
-    def gy(self) -> sp.csr_matrix:
-        """Gy as a sparse matrix (n_rows, n_cols)."""
-        return sp.csr_matrix((self.cy, self.indices[:len(self.cy)], self.offsets), shape=(self.n_rows, self.n_cols))
 
     @property
     def n_fallback(self) -> int:

@@ -101,6 +101,18 @@ def finished_runs(study, cases, out_dir):
         yield run, cases[run.run_id], run_dir, summary
 
 
+def run_metrics(runs, measure) -> list[dict]:
+    """``measure(case, run_dir)`` (a dict) of each (run spec, case, run dir, summary) of ``runs``, with the run's
+    id, fluid count, wall seconds and status added (keys run, n, wall, status)."""
+    out = []
+    for run, case, run_dir, summary in runs:
+        m = measure(case, run_dir)
+        m.update(run=run.run_id, n=int(summary.get("n_fluid", 0)), wall=float(summary.get("wall_seconds", math.nan)),
+                 status=summary.get("status", "missing"))
+        out.append(m)
+    return out
+
+
 def checks_markdown(checks: list[ReportCheck]) -> str:
     if not checks:
         return ""

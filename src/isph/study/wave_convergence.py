@@ -21,7 +21,7 @@ from pathlib import Path
 
 from ..setup.config import Case
 from .plots import _save, plt
-from .tools import Report, ReportCheck, checks_markdown, finished_runs, fmt, md_table, write_csv
+from .tools import Report, ReportCheck, checks_markdown, finished_runs, fmt, md_table, run_metrics, write_csv
 from .wave_reports import _kept, wave_metrics
 
 #: issue 14's done-when: crest after 25 m, celerity error
@@ -86,19 +86,14 @@ def plot_crests(metrics: list[dict], path: Path) -> Path:
     ax.set_ylabel("crest height (% of A)")
     ax.grid(alpha=0.3)
     ax.legend(fontsize=6.5, loc="center left", bbox_to_anchor=(1.01, 0.5))  # beside the axes: no line hidden
-    fig.tight_layout()
     return _save(fig, path)
 
 
 def report_solitary_convergence(study, cases: dict[str, Case], out_dir: Path) -> Report:
     out_dir = Path(out_dir)
     rep = Report()
-    metrics = []
-    for run, case, run_dir, summary in finished_runs(study, cases, out_dir):
-        m = wave_metrics(case, run_dir)
-        m.update(_describe(case), run=run.run_id, status=summary.get("status", "missing"),
-                 wall=float(summary.get("wall_seconds", math.nan)))
-        metrics.append(m)
+    metrics = run_metrics(list(finished_runs(study, cases, out_dir)),
+                          lambda case, run_dir: {**wave_metrics(case, run_dir), **_describe(case)})
     gauge_names = list(dict.fromkeys(n for m in metrics for n in m["gauges"]))
     header = (["run", "d/dx", "dt (s)", "alpha", "tau = dt/alpha (s)", "surface p"]
               + [f"{n} (% A)" for n in gauge_names] + ["celerity vs sqrt(g(d+A))", "status", "wall s"])

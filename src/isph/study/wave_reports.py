@@ -14,6 +14,7 @@ Measures are defined in :mod:`isph.analysis.solitary`. Runs with the paper's bou
 
 from __future__ import annotations
 
+import functools
 import math
 from pathlib import Path
 
@@ -40,6 +41,7 @@ from .tools import (
     paper_status,
     partner_of,
     probe_series,
+    run_metrics,
     write_csv,
 )
 
@@ -79,13 +81,19 @@ def _frame_at(run_dir: Path, t: float):
     return got, mesh.points[kind == 0, :2], mesh.point_data["p"][kind == 0], mesh.points[:, :2], kind
 
 
+@functools.lru_cache(maxsize=None)
+def _reference_solver(name: str):
+    """The solver settings of the built-in case ``name`` (``solitary_wave`` for a case that is not built in)."""
+    from ..setup.cases import builtin_cases, load_case
+
+    return load_case(name if name in builtin_cases() else "solitary_wave").solver
+
+
 def variant(case: Case) -> str:
     """What a run changes against its built-in case's settings: '' (the case's defaults), 'shifting',
     'surface p = 0' / 'surface extrapolated', 'alpha = ...' (the density-invariance weight). A case that is
     not built in is compared with the settings of ``solitary_wave``."""
-    from ..setup.cases import builtin_cases, load_case
-
-    ref = load_case(case.name if case.name in builtin_cases() else "solitary_wave").solver
+    ref = _reference_solver(case.name)
     sol = case.solver
     parts = []
     if sol.shifting.enabled != ref.shifting.enabled:
@@ -216,14 +224,9 @@ def plot_gauges(entries, path: Path) -> Path:
 def report_solitary_wave(study, cases: dict[str, Case], out_dir: Path) -> Report:
     out_dir = Path(out_dir)
     rep = Report()
-    entries = [(run.run_id, case, run_dir, summary)
-               for run, case, run_dir, summary in default_runs(study, cases, out_dir)]
-    metrics = []
-    for run_id, case, run_dir, summary in entries:
-        m = wave_metrics(case, run_dir)
-        m.update(run=run_id, n=int(summary.get("n_fluid", 0)), wall=float(summary.get("wall_seconds", math.nan)),
-                 status=summary.get("status", "missing"))
-        metrics.append(m)
+    runs = default_runs(study, cases, out_dir)
+    entries = [(run.run_id, case, run_dir, summary) for run, case, run_dir, summary in runs]
+    metrics = run_metrics(runs, wave_metrics)
     gauge_names = list(dict.fromkeys(n for m in metrics for n in m["gauges"]))
     header = (["run", "d/dx", "variant", "N"] + [f"{n} (% A)" for n in gauge_names]
               + ["celerity (m/s)", "vs sqrt(g(d+A))", f"E at {ERROR_TIME:g} s (% A)", "E_shape (% A)",
@@ -365,9 +368,8 @@ def report_solitary_impact(study, cases: dict[str, Case], out_dir: Path) -> Repo
     out_dir = Path(out_dir)
     rep = Report()
     entries = []
-    for run, case, run_dir, summary in default_runs(study, cases, out_dir):
-        m = impact_metrics(case, run_dir)
-        m.update(run=run.run_id, wall=float(summary.get("wall_seconds", math.nan)))
+    runs = default_runs(study, cases, out_dir)
+    for (run, case, run_dir, _), m in zip(runs, run_metrics(runs, impact_metrics)):
         entries.append((run.run_id, case, run_dir, m))
     entries.sort(key=lambda e: e[3]["angle"])
     header = ["run", "wall angle (deg)", "Set1 incident (m)", "Set2 incident (m)", "Set2 reflected (m)",
