@@ -39,6 +39,33 @@ _os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
 _os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 _os.environ.setdefault("MKL_NUM_THREADS", "1")
 
+
+def _keep_freed_memory() -> bool:
+    """Make glibc's malloc keep freed memory for reuse instead of giving it back to the kernel.
+
+    A step allocates and frees dozens of arrays of one entry per particle pair (1.8 MB each at
+    1e4 particles, 50 MB at 3e5). By default glibc serves the large ones by mmap and returns
+    freed memory at the top of its heap to the kernel, so the next step faults every page in
+    again: 3,400 page faults a step at 1e4 particles and 8,300 at 3e5, 12 and 110 ms of kernel
+    time a step on this project's machine (a quarter of a 1e4-particle step,
+    docs/performance.md). With mmap off (M_MMAP_MAX = 0) and trimming off (M_TRIM_THRESHOLD
+    at its largest) the heap keeps its pages: no faults after the first step, the same peak
+    memory. Left alone when the user set any MALLOC_* variable, and where there is no mallopt
+    (not glibc). Returns whether it was applied; results do not depend on it."""
+    if any(k.startswith("MALLOC_") for k in _os.environ):
+        return False
+    try:
+        import ctypes
+
+        mallopt = ctypes.CDLL(None).mallopt
+    except (OSError, AttributeError):
+        return False
+    m_trim_threshold, m_mmap_max = -1, -4  # glibc's <malloc.h>
+    return bool(mallopt(m_mmap_max, 0)) and bool(mallopt(m_trim_threshold, 2**31 - 1))
+
+
+MALLOC_TUNED = _keep_freed_memory()
+
 from ._version import __version__  # noqa: E402
 
 #: the public API (isph.api), imported on first use so that `import isph` and `isph --help` stay light
