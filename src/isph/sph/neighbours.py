@@ -114,8 +114,10 @@ def _count_pass(xs, ys, r2max, cell_of, cell_start, sorted_ids, nx, ny, counts):
 
 
 @numba.njit(cache=True, parallel=True)
-def _fill_pass(xs, ys, r2max, cell_of, cell_start, sorted_ids, nx, ny, offsets, indices, xij, yij, rij):
-    """Write the CSR rows counted by :func:`_count_pass` (same test, same order)."""
+def _fill_pass(xs, ys, x, y, r2max, cell_of, cell_start, sorted_ids, nx, ny, offsets, indices, xij, yij, rij):
+    """Write the CSR rows counted by :func:`_count_pass` (same test), each row sorted by index: the
+    indices first, then the pair geometry of the sorted row (r_i - r_j from the input arrays, the same
+    values the sorted copies give)."""
     n = xs.shape[0]
     for s in numba.prange(n):
         i = sorted_ids[_U(s)]
@@ -124,45 +126,40 @@ def _fill_pass(xs, ys, r2max, cell_of, cell_start, sorted_ids, nx, ny, offsets, 
         cy = c // nx
         xi = xs[_U(s)]
         yi = ys[_U(s)]
-        k = offsets[_U(i)]
+        lo = offsets[_U(i)]
+        k = lo
         for gy in range(max(cy - 1, 0), min(cy + 2, ny)):
             for gx in range(max(cx - 1, 0), min(cx + 2, nx)):
                 g = gy * nx + gx
                 for t in range(cell_start[_U(g)], cell_start[_U(g + 1)]):
                     dx = xi - xs[_U(t)]
                     dy = yi - ys[_U(t)]
-                    d2 = dx * dx + dy * dy
-                    if d2 < r2max:
-                        q = _U(k)
-                        indices[q] = sorted_ids[_U(t)]
-                        xij[q] = dx
-                        yij[q] = dy
-                        rij[q] = np.sqrt(d2)
+                    if dx * dx + dy * dy < r2max:
+                        indices[_U(k)] = sorted_ids[_U(t)]
                         k += 1
-        _sort_row(offsets[_U(i)], k, indices, xij, yij, rij)
+        _sort_indices(lo, k, indices)
+        for q in range(lo, k):
+            j = indices[_U(q)]
+            dx = xi - x[_U(j)]
+            dy = yi - y[_U(j)]
+            xij[_U(q)] = dx
+            yij[_U(q)] = dy
+            rij[_U(q)] = np.sqrt(dx * dx + dy * dy)
 
 
 @numba.njit(cache=True)
-def _sort_row(lo, hi, indices, xij, yij, rij):
-    """Insertion sort of one CSR row by neighbour index (rows hold ~20 entries). Sorted rows make
-    every pair loop read its neighbours' data in increasing address order: the AMG V-cycle on the
-    PPE matrix ran 1.52 ms with rows in cell order and 1.19 ms with sorted rows (7,800 unknowns)."""
+def _sort_indices(lo, hi, indices):
+    """Insertion sort of one CSR row's indices (rows hold ~20 entries in up to nine ascending runs,
+    one per cell). Sorted rows make every pair loop read its neighbours' data in increasing address
+    order: the AMG V-cycle on the PPE matrix ran 1.52 ms with rows in cell order and 1.19 ms with
+    sorted rows (7,800 unknowns)."""
     for a in range(lo + 1, hi):
         j = indices[_U(a)]
-        x = xij[_U(a)]
-        y = yij[_U(a)]
-        r = rij[_U(a)]
         b = a - 1
         while b >= lo and indices[_U(b)] > j:
             indices[_U(b + 1)] = indices[_U(b)]
-            xij[_U(b + 1)] = xij[_U(b)]
-            yij[_U(b + 1)] = yij[_U(b)]
-            rij[_U(b + 1)] = rij[_U(b)]
             b -= 1
         indices[_U(b + 1)] = j
-        xij[_U(b + 1)] = x
-        yij[_U(b + 1)] = y
-        rij[_U(b + 1)] = r
 
 
 def _grid(x: np.ndarray, y: np.ndarray, radius: float) -> tuple[float, float, float, int, int]:
@@ -213,7 +210,7 @@ def find_neighbours(positions: np.ndarray, radius: float) -> NeighbourList:
     xij = np.empty(nnz, dtype=np.float64)
     yij = np.empty(nnz, dtype=np.float64)
     rij = np.empty(nnz, dtype=np.float64)
-    _fill_pass(xs, ys, r2max, cell_of, cell_start, sorted_ids, nx, ny, offsets, indices, xij, yij, rij)
+    _fill_pass(xs, ys, x, y, r2max, cell_of, cell_start, sorted_ids, nx, ny, offsets, indices, xij, yij, rij)
     return NeighbourList(offsets, indices, xij, yij, rij, float(radius))
 
 
