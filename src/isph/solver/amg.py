@@ -115,6 +115,7 @@ class Hierarchy:
     lu: np.ndarray
     piv: np.ndarray
     method: str
+    dinv: np.ndarray  # (vec_start[L],) inverse diagonals of levels 1..L-1 at their offsets (level 0: per solve)
 
     @classmethod
     def from_matrix(cls, A: sp.csr_matrix, method: str, max_coarse: int = 300) -> "Hierarchy":
@@ -137,8 +138,12 @@ class Hierarchy:
         if not np.all(np.isfinite(lu)) or np.min(np.abs(np.diag(lu))) <= 1e-12 * np.max(np.abs(np.diag(lu))):
             # a singular coarsest level (an aggregate of decoupled rows): its pseudo-inverse, as pyamg
             lu, piv = np.linalg.pinv(dense), np.full(1, -1, dtype=np.int64)
-        return cls(len(levels), sizes, vec_start, _flatten(coarse_mats), _flatten(P), _flatten(R),
-                   np.concatenate(blocks), block_start, lu, piv, method)
+        a = _flatten(coarse_mats)
+        dinv = np.zeros(int(vec_start[-1]))
+        for lvl in range(1, len(levels)):
+            _inverse_diagonal(a[0], a[1], a[2], a[3][lvl - 1], a[4][lvl - 1], sizes[lvl], dinv, vec_start[lvl])
+        return cls(len(levels), sizes, vec_start, a, _flatten(P), _flatten(R),
+                   np.concatenate(blocks), block_start, lu, piv, method, dinv)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -200,46 +205,54 @@ def _residual_sub(ptr, idx, val, p0, z0, n, x, b, r, o):
 
 
 @numba.njit(cache=True)
-def _gs_block(ptr, idx, val, p0, z0, x, b, o, lo, hi, xold, hybrid, backward):
-    """A Gauss-Seidel sweep over rows lo..hi-1; with ``hybrid``, values of rows outside the block
-    are taken from ``xold`` (before the sweep)."""
+def _inverse_diagonal(ptr, idx, val, p0, z0, n, dinv, o):
+    """dinv[o+i] = 1 / a_ii of the CSR matrix at (p0, z0) (duplicate diagonal entries summed; 0 where
+    the diagonal is 0: such a row is left alone by the smoother)."""
+    for i in range(n):
+        d = 0.0
+        for k in range(ptr[U(p0 + i)], ptr[U(p0 + i + 1)]):
+            q = U(z0 + k)
+            d += val[q] if idx[q] == i else 0.0
+        dinv[U(o + i)] = 1.0 / d if d != 0.0 else 0.0
+
+
+@numba.njit(cache=True)
+def _gs_block(ptr, idx, val, p0, z0, dinv, x, b, o, lo, hi, xold, hybrid, backward):
+    """A Gauss-Seidel sweep over rows lo..hi-1, x_i += (b_i - sum_j a_ij x_j) / a_ii (the sum over
+    the whole row, the diagonal with the old x_i: no test for the diagonal in the inner loop);
+    with ``hybrid``, values of rows outside the block are taken from ``xold`` (before the sweep)."""
     src = xold if hybrid else x
     width = U(hi - lo) if hybrid else U(1 << 62)
     for s in range(hi - lo):
         i = hi - 1 - s if backward else lo + s
-        diag = 0.0
         acc = b[U(o + i)]
         for k in range(ptr[U(p0 + i)], ptr[U(p0 + i + 1)]):
             q = U(z0 + k)
             j = idx[q]
-            a = val[q]
-            if j == i:
-                diag += a
-            elif U(j - lo) < width:  # inside the block (one unsigned comparison)
-                acc -= a * x[U(o + j)]
-            else:
-                acc -= a * src[U(o + j)]
-        if diag != 0.0:
-            x[U(o + i)] = acc / diag
+            # inside the block (one unsigned comparison): the values of this sweep
+            acc -= val[q] * (x[U(o + j)] if U(j - lo) < width else src[U(o + j)])
+        d = dinv[U(o + i)]
+        if d != 0.0:
+            x[U(o + i)] += acc * d
 
 
 @numba.njit(cache=True, parallel=True)
-def _gs_blocks(ptr, idx, val, p0, z0, x, b, o, blocks, b0, nb, xold, backward):
+def _gs_blocks(ptr, idx, val, p0, z0, dinv, x, b, o, blocks, b0, nb, xold, backward):
     for blk in numba.prange(nb):
-        _gs_block(ptr, idx, val, p0, z0, x, b, o, blocks[b0 + blk], blocks[b0 + blk + 1], xold, True, backward)
+        _gs_block(ptr, idx, val, p0, z0, dinv, x, b, o, blocks[b0 + blk], blocks[b0 + blk + 1], xold, True, backward)
 
 
 @numba.njit(cache=True)
-def _hybrid_gs(ptr, idx, val, p0, z0, n, x, b, o, blocks, b0, nb, xold, backward):
+def _hybrid_gs(ptr, idx, val, p0, z0, dinv, n, x, b, o, blocks, b0, nb, xold, backward):
     """One hybrid Gauss-Seidel sweep: Gauss-Seidel within each row block, the values of other
     blocks from before the sweep, so that blocks are independent and run in parallel; one
     block is plain Gauss-Seidel."""
     if nb == 1:
-        _gs_block(ptr, idx, val, p0, z0, x, b, o, 0, n, xold, False, backward)
+        _gs_block(ptr, idx, val, p0, z0, dinv, x, b, o, 0, n, xold, False, backward)
         return
     for i in range(n):
         xold[o + i] = x[o + i]
-    _gs_blocks(ptr, idx, val, p0, z0, x, b, o, blocks, b0, nb, xold, backward)
+    _gs_blocks(ptr, idx, val, p0, z0, dinv, x, b, o, blocks, b0, nb, xold, backward)
 
 
 @numba.njit(cache=True)
@@ -283,20 +296,21 @@ def _level_matrix(lvl, f_ptr, f_idx, f_val, a_ptr, a_idx, a_val, a_ps, a_zs):
 
 
 @numba.njit(cache=True)
-def _smooth(ptr, idx, val, p0, z0, n, x, b, o, blocks, b0, nb, xold, sweeps, post):
+def _smooth(ptr, idx, val, p0, z0, dinv, n, x, b, o, blocks, b0, nb, xold, sweeps, post):
     """``sweeps`` alternating sweeps, forward first (2 = pyamg's symmetric Gauss-Seidel, pre and
     post); an odd count post-smooths backward first (1 = forward before, backward after)."""
     flip = post and sweeps % 2 == 1
     for s in range(sweeps):
-        _hybrid_gs(ptr, idx, val, p0, z0, n, x, b, o, blocks, b0, nb, xold, (s % 2 == 1) != flip)
+        _hybrid_gs(ptr, idx, val, p0, z0, dinv, n, x, b, o, blocks, b0, nb, xold, (s % 2 == 1) != flip)
 
 
 @numba.njit(cache=True)
 def _vcycle(f_ptr, f_idx, f_val, rhs, out, n_levels, sizes, vs, a_ptr, a_idx, a_val, a_ps, a_zs,
             p_ptr, p_idx, p_val, p_ps, p_zs, r_ptr, r_idx, r_val, r_ps, r_zs, blocks, bs, lu, piv,
-            sweeps, xw, bw, rw, xold):
+            dinv, sweeps, xw, bw, rw, xold):
     """out = M^-1 rhs by one V-cycle from a zero initial guess (pyamg's cycle, symmetric
-    Gauss-Seidel pre- and post-smoothing with ``sweeps`` sweeps each)."""
+    Gauss-Seidel pre- and post-smoothing with ``sweeps`` sweeps each); ``dinv`` holds every level's
+    inverse diagonal at the levels' vector offsets."""
     n0 = sizes[0]
     for i in range(n0):
         bw[i] = rhs[i]
@@ -308,7 +322,7 @@ def _vcycle(f_ptr, f_idx, f_val, rhs, out, n_levels, sizes, vs, a_ptr, a_idx, a_
             xw[o + i] = 0.0
         ptr, idx, val, p0, z0 = _level_matrix(lvl, f_ptr, f_idx, f_val, a_ptr, a_idx, a_val, a_ps, a_zs)
         nb = bs[lvl + 1] - bs[lvl] - 1
-        _smooth(ptr, idx, val, p0, z0, n, xw, bw, o, blocks, bs[lvl], nb, xold, sweeps, False)
+        _smooth(ptr, idx, val, p0, z0, dinv, n, xw, bw, o, blocks, bs[lvl], nb, xold, sweeps, False)
         _residual_sub(ptr, idx, val, p0, z0, n, xw, bw, rw, o)
         # b_{l+1} = R_l r_l
         _spmv_sub(r_ptr, r_idx, r_val, r_ps[lvl], r_zs[lvl], sizes[lvl + 1], rw, o, bw, vs[lvl + 1], 0.0)
@@ -322,7 +336,7 @@ def _vcycle(f_ptr, f_idx, f_val, rhs, out, n_levels, sizes, vs, a_ptr, a_idx, a_
         _spmv_sub(p_ptr, p_idx, p_val, p_ps[lvl], p_zs[lvl], sizes[lvl], xw, vs[lvl + 1], xw, o, 1.0)
         ptr, idx, val, p0, z0 = _level_matrix(lvl, f_ptr, f_idx, f_val, a_ptr, a_idx, a_val, a_ps, a_zs)
         nb = bs[lvl + 1] - bs[lvl] - 1
-        _smooth(ptr, idx, val, p0, z0, sizes[lvl], xw, bw, o, blocks, bs[lvl], nb, xold, sweeps, True)
+        _smooth(ptr, idx, val, p0, z0, dinv, sizes[lvl], xw, bw, o, blocks, bs[lvl], nb, xold, sweeps, True)
     for i in range(n0):
         out[i] = xw[i]
 
@@ -348,9 +362,12 @@ def _axpby(y, a, x, b, z):
 
 
 @numba.njit(cache=True)
-def _cycle_workspace(total):
-    """The V-cycle's work vectors over all levels (x, b, r, the previous x of the hybrid sweeps)."""
-    return np.zeros(total), np.zeros(total), np.zeros(total), np.zeros(total)
+def _cycle_workspace(f_ptr, f_idx, f_val, n, total, coarse_dinv):
+    """The V-cycle's work vectors over all levels (x, b, r, the previous x of the hybrid sweeps) and
+    the inverse diagonals of every level (the fine level's from the current matrix)."""
+    dinv = coarse_dinv.copy()
+    _inverse_diagonal(f_ptr, f_idx, f_val, 0, 0, n, dinv, 0)
+    return np.zeros(total), np.zeros(total), np.zeros(total), np.zeros(total), dinv
 
 
 @numba.njit(cache=True)
@@ -376,12 +393,12 @@ def _update_x(x, alpha, phat, omega, shat):
 @numba.njit(cache=True)
 def _bicgstab(f_ptr, f_idx, f_val, b, x, rtol, maxiter, n_levels, sizes, vs, a_ptr, a_idx, a_val, a_ps,
               a_zs, p_ptr, p_idx, p_val, p_ps, p_zs, r_ptr, r_idx, r_val, r_ps, r_zs, blocks, bs, lu, piv,
-              sweeps):
+              coarse_dinv, sweeps):
     """Right-preconditioned BiCGStab (van der Vorst 1992) with one V-cycle per preconditioner
     application. x (the initial guess) is overwritten. Returns (iterations, relative residual);
     the residual is recomputed from x at the end."""
     n = b.shape[0]
-    xw, bw, rw, xold = _cycle_workspace(vs[n_levels])
+    xw, bw, rw, xold, dinv = _cycle_workspace(f_ptr, f_idx, f_val, n, vs[n_levels], coarse_dinv)
     r = np.empty(n)
     _residual_sub(f_ptr, f_idx, f_val, 0, 0, n, x, b, r, 0)
     bnorm = np.sqrt(_dot(b, b))
@@ -405,8 +422,8 @@ def _bicgstab(f_ptr, f_idx, f_val, b, x, rtol, maxiter, n_levels, sizes, vs, a_p
             break
         _direction(p, r, v, it, rho, rho_old, alpha, omega)
         _vcycle(f_ptr, f_idx, f_val, p, phat, n_levels, sizes, vs, a_ptr, a_idx, a_val, a_ps, a_zs, p_ptr,
-                p_idx, p_val, p_ps, p_zs, r_ptr, r_idx, r_val, r_ps, r_zs, blocks, bs, lu, piv, sweeps, xw, bw,
-                rw, xold)
+                p_idx, p_val, p_ps, p_zs, r_ptr, r_idx, r_val, r_ps, r_zs, blocks, bs, lu, piv, dinv, sweeps, xw,
+                bw, rw, xold)
         _spmv_sub(f_ptr, f_idx, f_val, 0, 0, n, phat, 0, v, 0, 0.0)
         rv = _dot(rhat, v)
         if rv == 0.0 or not np.isfinite(rv):
@@ -420,8 +437,8 @@ def _bicgstab(f_ptr, f_idx, f_val, b, x, rtol, maxiter, n_levels, sizes, vs, a_p
             rnorm = snorm
             break
         _vcycle(f_ptr, f_idx, f_val, s, shat, n_levels, sizes, vs, a_ptr, a_idx, a_val, a_ps, a_zs, p_ptr,
-                p_idx, p_val, p_ps, p_zs, r_ptr, r_idx, r_val, r_ps, r_zs, blocks, bs, lu, piv, sweeps, xw, bw,
-                rw, xold)
+                p_idx, p_val, p_ps, p_zs, r_ptr, r_idx, r_val, r_ps, r_zs, blocks, bs, lu, piv, dinv, sweeps, xw,
+                bw, rw, xold)
         _spmv_sub(f_ptr, f_idx, f_val, 0, 0, n, shat, 0, t, 0, 0.0)
         tt = _dot(t, t)
         omega = _dot(t, s) / tt if tt > 0.0 else 0.0
@@ -446,7 +463,7 @@ def bicgstab_amg(A: sp.csr_matrix, b: np.ndarray, x0: np.ndarray, hierarchy: Hie
     its, res = _bicgstab(A.indptr.astype(np.int64, copy=False), A.indices.astype(np.int32, copy=False), A.data,
                          np.ascontiguousarray(b, float),
                          x, float(rtol), int(maxiter), h.n_levels, h.sizes, h.vec_start, *h.a, *h.p, *h.r,
-                         h.blocks, h.block_start, h.lu, h.piv, int(sweeps))
+                         h.blocks, h.block_start, h.lu, h.piv, h.dinv, int(sweeps))
     return x, int(its), float(res)
 
 
@@ -455,8 +472,10 @@ def vcycle(A: sp.csr_matrix, hierarchy: Hierarchy, rhs: np.ndarray, sweeps: int 
     h = hierarchy
     total = int(h.vec_start[h.n_levels])
     out = np.empty(A.shape[0])
-    _vcycle(A.indptr.astype(np.int64, copy=False), A.indices.astype(np.int32, copy=False), A.data,
-            np.ascontiguousarray(rhs, float), out,
-            h.n_levels, h.sizes, h.vec_start, *h.a, *h.p, *h.r, h.blocks, h.block_start, h.lu, h.piv, int(sweeps),
+    f_ptr, f_idx = A.indptr.astype(np.int64, copy=False), A.indices.astype(np.int32, copy=False)
+    dinv = h.dinv.copy()
+    _inverse_diagonal(f_ptr, f_idx, A.data, 0, 0, A.shape[0], dinv, 0)
+    _vcycle(f_ptr, f_idx, A.data, np.ascontiguousarray(rhs, float), out,
+            h.n_levels, h.sizes, h.vec_start, *h.a, *h.p, *h.r, h.blocks, h.block_start, h.lu, h.piv, dinv, int(sweeps),
             np.zeros(total), np.zeros(total), np.zeros(total), np.zeros(total))
     return out
