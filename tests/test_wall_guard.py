@@ -47,3 +47,19 @@ def test_spray_beyond_the_top_of_a_wall_is_not_pulled_through_it():
     _, behind = keep_off_walls(st, ps, DX, 0.25 * DX)
     np.testing.assert_array_equal(ps.x[idx], before)
     assert behind[idx].all() and behind.sum() == 2  # reported: the run removes them
+
+
+def test_fluid_falling_among_the_dummy_layers_behind_a_wall_is_reported_behind_it():
+    # two drops outside the right wall, 3.3 dx behind its line, at mid-height: no wall particle within
+    # their support (2h = 2.6 dx; the wall particles are 0.5 dx behind the line), only dummies (1.5,
+    # 2.5 and 3.5 dx behind it). They came over the top and fall down the outer side: they left the tank.
+    drops = [[0.4 + 3.3 * DX, 0.1], [0.4 + 3.3 * DX, 0.1 + 0.5 * DX]]
+    case, ps, idx = _tank_with(drops)
+    st = Stencil.build(ps.x, ps.m / 1000.0, 1.3 * DX)
+    wall_near = [(np.hypot(*(ps.x[ps.wall] - ps.x[i]).T) < 2.6 * DX).any() for i in idx]
+    dummy_near = [(np.hypot(*(ps.x[ps.dummy] - ps.x[i]).T) < 2.6 * DX).any() for i in idx]
+    assert not any(wall_near) and all(dummy_near)  # the situation the test is about
+    before = ps.x[idx].copy()
+    _, behind = keep_off_walls(st, ps, DX, 0.25 * DX)
+    np.testing.assert_array_equal(ps.x[idx], before)
+    assert behind[idx].all() and behind.sum() == 2

@@ -185,21 +185,32 @@ def pressure_stencil(stencil: Stencil, ps: ParticleSet, dry: np.ndarray) -> Sten
 
 
 @numba.njit(cache=True, parallel=True)
-def _keep_off_walls(offsets, indices, kind, x, u, normal, n_fluid, line_offset, clearance, deepest, moved, behind):
+def _keep_off_walls(offsets, indices, kind, owner, x, u, normal, n_fluid, line_offset, clearance, deepest, moved,
+                    behind):
     for i in numba.prange(n_fluid):
         best = 1e300
         w = -1
+        best_dummy = 1e300
+        d = -1
         for k in range(U(offsets[i]), U(offsets[i + 1])):
             j = indices[k]
-            if kind[U(j)] != 1:
+            kj = kind[U(j)]
+            if kj == 0:
                 continue
             d2 = (x[i, 0] - x[U(j), 0]) ** 2 + (x[i, 1] - x[U(j), 1]) ** 2
-            if d2 < best:
+            if kj == 1 and d2 < best:
                 best = d2
                 w = j
+            elif kj == 2 and d2 < best_dummy:
+                best_dummy = d2
+                d = j
         moved[i] = False
         behind[i] = False
         if w < 0:
+            if d >= 0:  # among the dummy layers, no wall particle near: measured from the dummy's wall
+                w = owner[U(d)]
+                s = (x[i, 0] - x[w, 0]) * normal[w, 0] + (x[i, 1] - x[w, 1]) * normal[w, 1] - line_offset
+                behind[i] = s <= deepest
             continue
         nx = normal[w, 0]
         ny = normal[w, 1]
@@ -232,12 +243,16 @@ def keep_off_walls(stencil: Stencil, ps: ParticleSet, dx: float, clearance: floa
     them back teleported them through the wall, and two of them, side by side, onto the same
     point (0.002 dx apart): when they turned interior the PPE gave them 617 kPa and the dam break
     stopped at t = 1.39 s; left where they were, they fell inside the wall's particle layers and
-    the PPE did not converge at t = 1.49 s (issue 12).
+    the PPE did not converge at t = 1.49 s (issue 12). Fluid among the dummy layers with no wall
+    particle within its support is measured from the nearest dummy's wall particle (and so found
+    behind it): in the dam break a clump that had climbed the right wall to y = 4 m fell back down
+    its outer side, 5 dx behind the wall line, among the dummies alone; their pressures drove it
+    to 21 m/s, and for 40 ms it held the CFL step at 1e-4 s, a tenth of the run's steps.
     """
     moved = np.empty(ps.n_fluid, dtype=np.bool_)
     behind = np.empty(ps.n_fluid, dtype=np.bool_)
     nl = stencil.neighbours
-    _keep_off_walls(nl.offsets, nl.indices, ps.kind, ps.x, ps.u, ps.normal, ps.n_fluid, 0.5 * dx,
+    _keep_off_walls(nl.offsets, nl.indices, ps.kind, ps.owner, ps.x, ps.u, ps.normal, ps.n_fluid, 0.5 * dx,
                     float(clearance), float(clearance) - stencil.h, moved, behind)
     return int(np.count_nonzero(moved)), behind
 
