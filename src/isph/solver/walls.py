@@ -245,7 +245,7 @@ def keep_off_walls(stencil: Stencil, ps: ParticleSet, dx: float, clearance: floa
     stopped at t = 1.39 s; left where they were, they fell inside the wall's particle layers and
     the PPE did not converge at t = 1.49 s (issue 12). Fluid among the dummy layers with no wall
     particle within its support is measured from the nearest dummy's wall particle (and so found
-    behind it): in the dam break a clump that had climbed the right wall to y = 4 m fell back down
+    behind it): in the dam break a clump that had climbed the right wall above y = 3 m fell back down
     its outer side, 5 dx behind the wall line, among the dummies alone; their pressures drove it
     to 21 m/s, and for 40 ms it held the CFL step at 1e-4 s, a tenth of the run's steps.
     """
