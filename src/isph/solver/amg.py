@@ -470,12 +470,9 @@ def bicgstab_amg(A: sp.csr_matrix, b: np.ndarray, x0: np.ndarray, hierarchy: Hie
 def vcycle(A: sp.csr_matrix, hierarchy: Hierarchy, rhs: np.ndarray, sweeps: int = 2) -> np.ndarray:
     """One V-cycle from a zero guess (for tests and benchmarks)."""
     h = hierarchy
-    total = int(h.vec_start[h.n_levels])
     out = np.empty(A.shape[0])
     f_ptr, f_idx = A.indptr.astype(np.int64, copy=False), A.indices.astype(np.int32, copy=False)
-    dinv = h.dinv.copy()
-    _inverse_diagonal(f_ptr, f_idx, A.data, 0, 0, A.shape[0], dinv, 0)
-    _vcycle(f_ptr, f_idx, A.data, np.ascontiguousarray(rhs, float), out,
-            h.n_levels, h.sizes, h.vec_start, *h.a, *h.p, *h.r, h.blocks, h.block_start, h.lu, h.piv, dinv, int(sweeps),
-            np.zeros(total), np.zeros(total), np.zeros(total), np.zeros(total))
+    xw, bw, rw, xold, dinv = _cycle_workspace(f_ptr, f_idx, A.data, A.shape[0], h.vec_start[h.n_levels], h.dinv)
+    _vcycle(f_ptr, f_idx, A.data, np.ascontiguousarray(rhs, float), out, h.n_levels, h.sizes, h.vec_start, *h.a,
+            *h.p, *h.r, h.blocks, h.block_start, h.lu, h.piv, dinv, int(sweeps), xw, bw, rw, xold)
     return out

@@ -206,17 +206,16 @@ def _keep_off_walls(offsets, indices, kind, owner, x, u, normal, n_fluid, line_o
                 d = j
         moved[i] = False
         behind[i] = False
+        among_dummies = w < 0 and d >= 0  # no wall particle near: measured from the nearest dummy's wall
+        if among_dummies:
+            w = owner[U(d)]
         if w < 0:
-            if d >= 0:  # among the dummy layers, no wall particle near: measured from the dummy's wall
-                w = owner[U(d)]
-                s = (x[i, 0] - x[w, 0]) * normal[w, 0] + (x[i, 1] - x[w, 1]) * normal[w, 1] - line_offset
-                behind[i] = s <= deepest
             continue
         nx = normal[w, 0]
         ny = normal[w, 1]
         s = (x[i, 0] - x[w, 0]) * nx + (x[i, 1] - x[w, 1]) * ny - line_offset
         behind[i] = s <= deepest
-        if deepest < s < clearance:
+        if deepest < s < clearance and not among_dummies:
             x[i, 0] += (clearance - s) * nx
             x[i, 1] += (clearance - s) * ny
             un = (u[i, 0] - u[w, 0]) * nx + (u[i, 1] - u[w, 1]) * ny
