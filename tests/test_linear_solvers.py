@@ -67,6 +67,49 @@ def test_compiled_solve_gives_the_same_bits_on_one_and_two_threads():
     assert np.array_equal(x1, x2)
 
 
+def _full_and_from_zero_sweeps(A, b):
+    n = A.shape[0]
+    ptr, idx = A.indptr.astype(np.int64), A.indices.astype(np.int32)
+    dinv = np.zeros(n)
+    lower_first = amg._inverse_diagonal(ptr, idx, A.data, 0, 0, n, dinv, 0)
+    blocks = amg._blocks(n)
+    out = []
+    for from_zero in (False, True):
+        x = np.zeros(n)
+        amg._hybrid_gs(ptr, idx, A.data, 0, 0, dinv, n, x, b, 0, blocks, 0, len(blocks) - 1, np.zeros(n), False,
+                       from_zero)
+        out.append(x)
+    return lower_first, len(blocks) - 1, out
+
+
+def test_the_pre_smoothing_from_zero_reads_only_the_lower_entries_and_gives_the_full_sweeps_bits():
+    """A V-cycle's first sweep starts from x = 0: reading each row up to its diagonal gives the values
+    of the sweep over the whole row (hybrid blocks: entries of other blocks are 0 too)."""
+    A = _poisson(96)  # sorted rows, several blocks
+    b = np.random.default_rng(4).random(A.shape[0])
+    lower_first, n_blocks, (full, from_zero) = _full_and_from_zero_sweeps(A, b)
+    assert lower_first and n_blocks > 2
+    assert np.array_equal(full, from_zero)
+
+
+def test_rows_that_store_an_upper_entry_first_are_smoothed_over_the_whole_row():
+    """The shortcut needs each row's entries j < i first; a matrix without that order is detected and
+    gets the full sweep, so that its V-cycle is that of the same matrix with sorted rows."""
+    A = _poisson(48)
+    rev = A.copy()
+    for i in range(rev.shape[0]):  # every row's entries in reverse order: the upper ones first
+        lo, hi = rev.indptr[i], rev.indptr[i + 1]
+        rev.indices[lo:hi] = rev.indices[lo:hi][::-1].copy()
+        rev.data[lo:hi] = rev.data[lo:hi][::-1].copy()
+    rev.has_sorted_indices = False
+    b = np.random.default_rng(5).random(A.shape[0])
+    lower_first, _, (full, _) = _full_and_from_zero_sweeps(rev, b)
+    assert not lower_first
+    h = amg.Hierarchy.from_matrix(A, "ruge_stuben")
+    np.testing.assert_allclose(amg.vcycle(rev, h, b, sweeps=1), amg.vcycle(A, h, b, sweeps=1), rtol=1e-12,
+                               atol=1e-14)
+
+
 def test_duplicate_entries_are_summed_like_a_canonical_matrix():
     """The PPE keeps the duplicates of dummies mapped onto their owners; the solve must not care."""
     A = _poisson(32)

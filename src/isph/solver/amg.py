@@ -116,6 +116,7 @@ class Hierarchy:
     piv: np.ndarray
     method: str
     dinv: np.ndarray  # (vec_start[L],) inverse diagonals of levels 1..L-1 at their offsets (level 0: per solve)
+    lower_first: np.ndarray  # (L,) bool: level l's rows store their entries j < i first (level 0: per solve)
 
     @classmethod
     def from_matrix(cls, A: sp.csr_matrix, method: str, max_coarse: int = 300) -> "Hierarchy":
@@ -140,10 +141,12 @@ class Hierarchy:
             lu, piv = np.linalg.pinv(dense), np.full(1, -1, dtype=np.int64)
         a = _flatten(coarse_mats)
         dinv = np.zeros(int(vec_start[-1]))
+        lower_first = np.zeros(len(levels), dtype=np.bool_)
         for lvl in range(1, len(levels)):
-            _inverse_diagonal(a[0], a[1], a[2], a[3][lvl - 1], a[4][lvl - 1], sizes[lvl], dinv, vec_start[lvl])
+            lower_first[lvl] = _inverse_diagonal(a[0], a[1], a[2], a[3][lvl - 1], a[4][lvl - 1], sizes[lvl], dinv,
+                                                 vec_start[lvl])
         return cls(len(levels), sizes, vec_start, a, _flatten(P), _flatten(R),
-                   np.concatenate(blocks), block_start, lu, piv, method, dinv)
+                   np.concatenate(blocks), block_start, lu, piv, method, dinv, lower_first)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -207,13 +210,22 @@ def _residual_sub(ptr, idx, val, p0, z0, n, x, b, r, o):
 @numba.njit(cache=True)
 def _inverse_diagonal(ptr, idx, val, p0, z0, n, dinv, o):
     """dinv[o+i] = 1 / a_ii of the CSR matrix at (p0, z0) (duplicate diagonal entries summed; 0 where
-    the diagonal is 0: such a row is left alone by the smoother)."""
+    the diagonal is 0: such a row is left alone by the smoother). Returns whether every row stores its
+    entries left of the diagonal (j < i) before all others (what :func:`_gs_block_from_zero` needs)."""
+    lower_first = True
     for i in range(n):
         d = 0.0
+        past = False
         for k in range(ptr[U(p0 + i)], ptr[U(p0 + i + 1)]):
             q = U(z0 + k)
-            d += val[q] if idx[q] == i else 0.0
+            j = idx[q]
+            d += val[q] if j == i else 0.0
+            if j >= i:
+                past = True
+            elif past:
+                lower_first = False
         dinv[U(o + i)] = 1.0 / d if d != 0.0 else 0.0
+    return lower_first
 
 
 @numba.njit(cache=True)
@@ -236,17 +248,50 @@ def _gs_block(ptr, idx, val, p0, z0, dinv, x, b, o, lo, hi, xold, hybrid, backwa
             x[U(o + i)] += acc * d
 
 
+@numba.njit(cache=True)
+def _gs_block_from_zero(ptr, idx, val, p0, z0, dinv, x, b, o, lo, hi):
+    """The forward sweep of :func:`_gs_block` from x = 0 (the pre-smoothing of a V-cycle): only the
+    entries lo <= j < i are non-zero, and they are the start of each row (``_inverse_diagonal``
+    checked that), so the row is read up to its first entry j >= i. The same values as the full
+    sweep: the entries it skips multiply zeros."""
+    for i in range(lo, hi):
+        acc = b[U(o + i)]
+        for k in range(ptr[U(p0 + i)], ptr[U(p0 + i + 1)]):
+            q = U(z0 + k)
+            j = idx[q]
+            if j >= i:
+                break
+            if j >= lo:
+                acc -= val[q] * x[U(o + j)]
+        d = dinv[U(o + i)]
+        if d != 0.0:
+            x[U(o + i)] += acc * d
+
+
 @numba.njit(cache=True, parallel=True)
 def _gs_blocks(ptr, idx, val, p0, z0, dinv, x, b, o, blocks, b0, nb, xold, backward):
     for blk in numba.prange(nb):
         _gs_block(ptr, idx, val, p0, z0, dinv, x, b, o, blocks[b0 + blk], blocks[b0 + blk + 1], xold, True, backward)
 
 
+@numba.njit(cache=True, parallel=True)
+def _gs_blocks_from_zero(ptr, idx, val, p0, z0, dinv, x, b, o, blocks, b0, nb):
+    for blk in numba.prange(nb):
+        _gs_block_from_zero(ptr, idx, val, p0, z0, dinv, x, b, o, blocks[b0 + blk], blocks[b0 + blk + 1])
+
+
 @numba.njit(cache=True)
-def _hybrid_gs(ptr, idx, val, p0, z0, dinv, n, x, b, o, blocks, b0, nb, xold, backward):
+def _hybrid_gs(ptr, idx, val, p0, z0, dinv, n, x, b, o, blocks, b0, nb, xold, backward, from_zero=False):
     """One hybrid Gauss-Seidel sweep: Gauss-Seidel within each row block, the values of other
     blocks from before the sweep, so that blocks are independent and run in parallel; one
-    block is plain Gauss-Seidel."""
+    block is plain Gauss-Seidel. ``from_zero``: a forward sweep of an x that is 0 (the values of
+    other blocks are then 0 and need no copy)."""
+    if from_zero:
+        if nb == 1:
+            _gs_block_from_zero(ptr, idx, val, p0, z0, dinv, x, b, o, 0, n)
+        else:
+            _gs_blocks_from_zero(ptr, idx, val, p0, z0, dinv, x, b, o, blocks, b0, nb)
+        return
     if nb == 1:
         _gs_block(ptr, idx, val, p0, z0, dinv, x, b, o, 0, n, xold, False, backward)
         return
@@ -296,21 +341,25 @@ def _level_matrix(lvl, f_ptr, f_idx, f_val, a_ptr, a_idx, a_val, a_ps, a_zs):
 
 
 @numba.njit(cache=True)
-def _smooth(ptr, idx, val, p0, z0, dinv, n, x, b, o, blocks, b0, nb, xold, sweeps, post):
+def _smooth(ptr, idx, val, p0, z0, dinv, n, x, b, o, blocks, b0, nb, xold, sweeps, post, from_zero):
     """``sweeps`` alternating sweeps, forward first (2 = pyamg's symmetric Gauss-Seidel, pre and
-    post); an odd count post-smooths backward first (1 = forward before, backward after)."""
+    post); an odd count post-smooths backward first (1 = forward before, backward after).
+    ``from_zero``: x is 0 and its rows store their lower entries first (the first sweep skips the rest)."""
     flip = post and sweeps % 2 == 1
     for s in range(sweeps):
-        _hybrid_gs(ptr, idx, val, p0, z0, dinv, n, x, b, o, blocks, b0, nb, xold, (s % 2 == 1) != flip)
+        backward = (s % 2 == 1) != flip
+        _hybrid_gs(ptr, idx, val, p0, z0, dinv, n, x, b, o, blocks, b0, nb, xold, backward,
+                   from_zero and s == 0 and not backward)
 
 
 @numba.njit(cache=True)
 def _vcycle(f_ptr, f_idx, f_val, rhs, out, n_levels, sizes, vs, a_ptr, a_idx, a_val, a_ps, a_zs,
             p_ptr, p_idx, p_val, p_ps, p_zs, r_ptr, r_idx, r_val, r_ps, r_zs, blocks, bs, lu, piv,
-            dinv, sweeps, xw, bw, rw, xold):
+            dinv, lower_first, sweeps, xw, bw, rw, xold):
     """out = M^-1 rhs by one V-cycle from a zero initial guess (pyamg's cycle, symmetric
     Gauss-Seidel pre- and post-smoothing with ``sweeps`` sweeps each); ``dinv`` holds every level's
-    inverse diagonal at the levels' vector offsets."""
+    inverse diagonal at the levels' vector offsets, ``lower_first`` whether each level's rows store
+    their lower entries first (its pre-smoothing from 0 then reads only those)."""
     n0 = sizes[0]
     for i in range(n0):
         bw[i] = rhs[i]
@@ -322,7 +371,8 @@ def _vcycle(f_ptr, f_idx, f_val, rhs, out, n_levels, sizes, vs, a_ptr, a_idx, a_
             xw[o + i] = 0.0
         ptr, idx, val, p0, z0 = _level_matrix(lvl, f_ptr, f_idx, f_val, a_ptr, a_idx, a_val, a_ps, a_zs)
         nb = bs[lvl + 1] - bs[lvl] - 1
-        _smooth(ptr, idx, val, p0, z0, dinv, n, xw, bw, o, blocks, bs[lvl], nb, xold, sweeps, False)
+        _smooth(ptr, idx, val, p0, z0, dinv, n, xw, bw, o, blocks, bs[lvl], nb, xold, sweeps, False,
+                lower_first[lvl])
         _residual_sub(ptr, idx, val, p0, z0, n, xw, bw, rw, o)
         # b_{l+1} = R_l r_l
         _spmv_sub(r_ptr, r_idx, r_val, r_ps[lvl], r_zs[lvl], sizes[lvl + 1], rw, o, bw, vs[lvl + 1], 0.0)
@@ -336,7 +386,8 @@ def _vcycle(f_ptr, f_idx, f_val, rhs, out, n_levels, sizes, vs, a_ptr, a_idx, a_
         _spmv_sub(p_ptr, p_idx, p_val, p_ps[lvl], p_zs[lvl], sizes[lvl], xw, vs[lvl + 1], xw, o, 1.0)
         ptr, idx, val, p0, z0 = _level_matrix(lvl, f_ptr, f_idx, f_val, a_ptr, a_idx, a_val, a_ps, a_zs)
         nb = bs[lvl + 1] - bs[lvl] - 1
-        _smooth(ptr, idx, val, p0, z0, dinv, sizes[lvl], xw, bw, o, blocks, bs[lvl], nb, xold, sweeps, True)
+        _smooth(ptr, idx, val, p0, z0, dinv, sizes[lvl], xw, bw, o, blocks, bs[lvl], nb, xold, sweeps, True,
+                False)
     for i in range(n0):
         out[i] = xw[i]
 
@@ -362,12 +413,14 @@ def _axpby(y, a, x, b, z):
 
 
 @numba.njit(cache=True)
-def _cycle_workspace(f_ptr, f_idx, f_val, n, total, coarse_dinv):
-    """The V-cycle's work vectors over all levels (x, b, r, the previous x of the hybrid sweeps) and
-    the inverse diagonals of every level (the fine level's from the current matrix)."""
+def _cycle_workspace(f_ptr, f_idx, f_val, n, total, coarse_dinv, coarse_lower_first):
+    """The V-cycle's work vectors over all levels (x, b, r, the previous x of the hybrid sweeps), the
+    inverse diagonals of every level and whether each level stores its lower entries first (the fine
+    level's from the current matrix)."""
     dinv = coarse_dinv.copy()
-    _inverse_diagonal(f_ptr, f_idx, f_val, 0, 0, n, dinv, 0)
-    return np.zeros(total), np.zeros(total), np.zeros(total), np.zeros(total), dinv
+    lower_first = coarse_lower_first.copy()
+    lower_first[0] = _inverse_diagonal(f_ptr, f_idx, f_val, 0, 0, n, dinv, 0)
+    return np.zeros(total), np.zeros(total), np.zeros(total), np.zeros(total), dinv, lower_first
 
 
 @numba.njit(cache=True)
@@ -393,12 +446,13 @@ def _update_x(x, alpha, phat, omega, shat):
 @numba.njit(cache=True)
 def _bicgstab(f_ptr, f_idx, f_val, b, x, rtol, maxiter, n_levels, sizes, vs, a_ptr, a_idx, a_val, a_ps,
               a_zs, p_ptr, p_idx, p_val, p_ps, p_zs, r_ptr, r_idx, r_val, r_ps, r_zs, blocks, bs, lu, piv,
-              coarse_dinv, sweeps):
+              coarse_dinv, coarse_lower_first, sweeps):
     """Right-preconditioned BiCGStab (van der Vorst 1992) with one V-cycle per preconditioner
     application. x (the initial guess) is overwritten. Returns (iterations, relative residual);
     the residual is recomputed from x at the end."""
     n = b.shape[0]
-    xw, bw, rw, xold, dinv = _cycle_workspace(f_ptr, f_idx, f_val, n, vs[n_levels], coarse_dinv)
+    xw, bw, rw, xold, dinv, lower_first = _cycle_workspace(f_ptr, f_idx, f_val, n, vs[n_levels], coarse_dinv,
+                                                           coarse_lower_first)
     r = np.empty(n)
     _residual_sub(f_ptr, f_idx, f_val, 0, 0, n, x, b, r, 0)
     bnorm = np.sqrt(_dot(b, b))
@@ -422,8 +476,8 @@ def _bicgstab(f_ptr, f_idx, f_val, b, x, rtol, maxiter, n_levels, sizes, vs, a_p
             break
         _direction(p, r, v, it, rho, rho_old, alpha, omega)
         _vcycle(f_ptr, f_idx, f_val, p, phat, n_levels, sizes, vs, a_ptr, a_idx, a_val, a_ps, a_zs, p_ptr,
-                p_idx, p_val, p_ps, p_zs, r_ptr, r_idx, r_val, r_ps, r_zs, blocks, bs, lu, piv, dinv, sweeps, xw,
-                bw, rw, xold)
+                p_idx, p_val, p_ps, p_zs, r_ptr, r_idx, r_val, r_ps, r_zs, blocks, bs, lu, piv, dinv, lower_first,
+                sweeps, xw, bw, rw, xold)
         _spmv_sub(f_ptr, f_idx, f_val, 0, 0, n, phat, 0, v, 0, 0.0)
         rv = _dot(rhat, v)
         if rv == 0.0 or not np.isfinite(rv):
@@ -437,8 +491,8 @@ def _bicgstab(f_ptr, f_idx, f_val, b, x, rtol, maxiter, n_levels, sizes, vs, a_p
             rnorm = snorm
             break
         _vcycle(f_ptr, f_idx, f_val, s, shat, n_levels, sizes, vs, a_ptr, a_idx, a_val, a_ps, a_zs, p_ptr,
-                p_idx, p_val, p_ps, p_zs, r_ptr, r_idx, r_val, r_ps, r_zs, blocks, bs, lu, piv, dinv, sweeps, xw,
-                bw, rw, xold)
+                p_idx, p_val, p_ps, p_zs, r_ptr, r_idx, r_val, r_ps, r_zs, blocks, bs, lu, piv, dinv, lower_first,
+                sweeps, xw, bw, rw, xold)
         _spmv_sub(f_ptr, f_idx, f_val, 0, 0, n, shat, 0, t, 0, 0.0)
         tt = _dot(t, t)
         omega = _dot(t, s) / tt if tt > 0.0 else 0.0
@@ -463,7 +517,7 @@ def bicgstab_amg(A: sp.csr_matrix, b: np.ndarray, x0: np.ndarray, hierarchy: Hie
     its, res = _bicgstab(A.indptr.astype(np.int64, copy=False), A.indices.astype(np.int32, copy=False), A.data,
                          np.ascontiguousarray(b, float),
                          x, float(rtol), int(maxiter), h.n_levels, h.sizes, h.vec_start, *h.a, *h.p, *h.r,
-                         h.blocks, h.block_start, h.lu, h.piv, h.dinv, int(sweeps))
+                         h.blocks, h.block_start, h.lu, h.piv, h.dinv, h.lower_first, int(sweeps))
     return x, int(its), float(res)
 
 
@@ -472,7 +526,8 @@ def vcycle(A: sp.csr_matrix, hierarchy: Hierarchy, rhs: np.ndarray, sweeps: int 
     h = hierarchy
     out = np.empty(A.shape[0])
     f_ptr, f_idx = A.indptr.astype(np.int64, copy=False), A.indices.astype(np.int32, copy=False)
-    xw, bw, rw, xold, dinv = _cycle_workspace(f_ptr, f_idx, A.data, A.shape[0], h.vec_start[h.n_levels], h.dinv)
+    xw, bw, rw, xold, dinv, lower_first = _cycle_workspace(f_ptr, f_idx, A.data, A.shape[0], h.vec_start[h.n_levels],
+                                                           h.dinv, h.lower_first)
     _vcycle(f_ptr, f_idx, A.data, np.ascontiguousarray(rhs, float), out, h.n_levels, h.sizes, h.vec_start, *h.a,
-            *h.p, *h.r, h.blocks, h.block_start, h.lu, h.piv, dinv, int(sweeps), xw, bw, rw, xold)
+            *h.p, *h.r, h.blocks, h.block_start, h.lu, h.piv, dinv, lower_first, int(sweeps), xw, bw, rw, xold)
     return out
