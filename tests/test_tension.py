@@ -70,3 +70,30 @@ def test_carry_imposes_last_steps_set_and_drops_particles_whose_row_asks_for_pre
     p, released, solves, _, _ = rule.apply(A1, b1, p, candidates, released, DIAG, _solve)
     nxt = rule.finish(released, p)
     assert not nxt[2] and not nxt[9]  # their own rows now ask for p > 0: not carried further
+
+
+def test_lagged_sets_new_tensions_to_zero_and_carries_them_without_a_solve():
+    """``lagged`` (the default) updates the active set once a step: a strong pull that ``carry`` would
+    re-solve for is set to 0 in the step's field and imposed in the next step's solve."""
+    A = _chain()
+    b = np.full(12, 0.1)
+    b[3:5] = -3.0  # a pull: p < 0 around rows 3-4, far below the tolerance
+    candidates = np.zeros(12, dtype=bool)
+    candidates[:7] = True
+    rule = TENSION_RELEASES.get("lagged")(passes=2, tolerance=1.0)
+    A1, b1 = A.copy(), b.copy()
+    released = rule.start(A1, b1, candidates, np.zeros(12, dtype=bool), DIAG)
+    p, _ = _solve(A1, b1, None)
+    negative = candidates & (p < 0)
+    assert negative.any() and p[negative].min() < -1.0
+    p2, released, solves, iterations, _ = rule.apply(A1, b1, p, candidates, released, DIAG, _solve)
+    assert solves == 0 and iterations == 0
+    assert np.all(p2[negative] == 0.0) and np.array_equal(p2[~negative], p[~negative])
+    carried = rule.finish(released, p2)
+    assert np.array_equal(carried & negative, negative)  # released from the next step on
+    # the next step imposes them in its one solve
+    A2, b2 = A.copy(), b.copy()
+    released = rule.start(A2, b2, candidates, carried, DIAG)
+    p3, _ = _solve(A2, b2, None)
+    assert np.all(p3[negative] == 0.0)
+    assert p3[:7].min() > p[:7].min()  # the pull is released, not held by tension

@@ -134,14 +134,17 @@ class FreeSurface:
     a_f: float = _f(0.15, "float", "-", "centroid-offset threshold |F| of the uncertain band", lo=0.0)
     d_c: float = _f(1.5, "float", "-", "position-divergence threshold of the uncertain band", lo=0.0)
     tension_passes: int = _f(2, "int", "", "active-set passes that release fluid next to the surface from "
-                             "negative pressure (p = 0 there, solve again); 0 = tension allowed", lo=0, hi=10)
-    tension_release: str = _f("carry", "str", "", "carry = the previous step's released set is imposed in the "
-                              "first solve, less particles whose row now asks for p > 0, new negatives re-solved; "
-                              "resolve = every step starts with none released (about one more solve per step after "
-                              "a wall impact)", choices=FAMILIES["solver.free_surface.tension_release"])
-    tension_tolerance: float = _f(1.0, "float", "rho0 |g| dx", "re-solve for new negatives only when one is below "
-                                  "-tension_tolerance rho0 |g| dx; smaller tensions are set to 0 without a re-solve",
-                                  lo=0.0)
+                             "negative pressure (p = 0 there; carry and resolve solve again, up to this many times); "
+                             "0 = tension allowed", lo=0, hi=10)
+    tension_release: str = _f("lagged", "str", "", "lagged = the previous step's released set is imposed in the "
+                              "solve, less particles whose row now asks for p > 0, and new negatives are set to 0 and "
+                              "released from the next step (one solve per step); carry = the same, new negatives "
+                              "re-solved within the step; resolve = every step starts with none released (about one "
+                              "more solve per step after a wall impact)",
+                              choices=FAMILIES["solver.free_surface.tension_release"])
+    tension_tolerance: float = _f(1.0, "float", "rho0 |g| dx", "carry and resolve: re-solve for new negatives only "
+                                  "when one is below -tension_tolerance rho0 |g| dx; smaller tensions are set to 0 "
+                                  "without a re-solve", lo=0.0)
     pressure: str = _f("extrapolated", "str", "", "Dirichlet value on surface particles: zero (the paper) or "
                        "extrapolated to the surface half a spacing outside them",
                        choices=FAMILIES["solver.free_surface.pressure"])

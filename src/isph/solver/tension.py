@@ -1,23 +1,27 @@
 """No tension next to the free surface: an active set for the unilateral condition p >= 0.
 
 Fluid within a kernel support of the free surface (``truncated``) that the pressure solve puts
-under negative pressure is *released*: its row becomes p = 0 and the system is solved again
-(docs/solver-notes.md: the thin sheet at a surge's toe otherwise holds -2 to -5 kPa and pulls
-its rows together). The rules (``solver.free_surface.tension_release``):
+under negative pressure is *released*: its row becomes p = 0 (docs/solver-notes.md: the thin
+sheet at a surge's toe otherwise holds -2 to -5 kPa and pulls its rows together). The rules
+(``solver.free_surface.tension_release``):
 
 * ``resolve``: every step starts with no particle released; after each solve the new
   negatives are released and the system solved again, up to ``tension_passes`` times (the
   rule of the first releases: about two solves per step after a wall impact).
-* ``carry`` (default): the set released in the previous step is imposed in the step's first
+* ``carry``: the set released in the previous step is imposed in the step's first
   solve - it changes little from step to step - less the particles whose unconstrained row now
   asks for a positive pressure (one Jacobi update of that row with the solved pressures of its
   neighbours; the complementarity test of a primal-dual active-set method); particles that
   newly go negative are released and re-solved as in ``resolve``.
+* ``lagged`` (default): ``carry`` with the active set updated once a step: the new negatives of
+  the step's one solve are set to p = 0 in its pressure field and released from the next step's
+  solve, whatever their size. One solve a step; the dam break's front, column and wall pressures
+  and the Zhou sensors' plateaus stay within the round-off chaos of ``carry`` (docs/performance.md).
 
-In both, a re-solve is made only when a new negative pressure is below ``-tolerance``
-(``solver.free_surface.tension_tolerance`` times rho0 |g| dx, the hydrostatic pressure step
-of one particle row, the resolution of the pressure field itself); smaller tensions are set
-to p = 0 in the step's pressure field without a re-solve (and, with ``carry``, released in
+With ``resolve`` and ``carry`` a re-solve is made only when a new negative pressure is below
+``-tolerance`` (``solver.free_surface.tension_tolerance`` times rho0 |g| dx, the hydrostatic
+pressure step of one particle row, the resolution of the pressure field itself); smaller tensions
+are set to p = 0 in the step's pressure field without a re-solve (and, with ``carry``, released in
 the next step's first solve). After a wall impact most steps found one or two new negatives
 of a few pascals: re-solving for them doubled the PPE's cost (docs/performance.md).
 
@@ -123,7 +127,24 @@ class CarryRelease(TensionRelease):
         return out
 
 
+class LaggedRelease(CarryRelease):
+    """``lagged``: :class:`CarryRelease` without re-solves; the step's new negatives are set to 0 and
+    released from the next step (``tension_tolerance`` does not apply; ``tension_passes = 0`` still
+    allows tension)."""
+
+    def apply(self, A, b, p, candidates, released, diag, solve):
+        if self.passes == 0:
+            return p, released, 0, 0, None
+        negative = self.new_negatives(p, candidates, released)
+        if negative.any():
+            released |= negative
+            p = p.copy()
+            p[:candidates.shape[0]][negative] = 0.0
+        return p, released, 0, 0, None
+
+
 #: ``solver.free_surface.tension_release``: classes built with (passes, tolerance in Pa)
 TENSION_RELEASES = Registry("tension release rule", "solver.free_surface.tension_release")
+TENSION_RELEASES.add("lagged", LaggedRelease)
 TENSION_RELEASES.add("carry", CarryRelease)
 TENSION_RELEASES.add("resolve", ResolveRelease)
