@@ -15,8 +15,10 @@ sheet at a surge's toe otherwise holds -2 to -5 kPa and pulls its rows together)
   newly go negative are released and re-solved as in ``resolve``.
 * ``lagged`` (default): ``carry`` with the active set updated once a step: the new negatives of
   the step's one solve are set to p = 0 in its pressure field and released from the next step's
-  solve, whatever their size. One solve a step; the dam break's front, column and wall pressures
-  and the Zhou sensors' plateaus stay within the round-off chaos of ``carry`` (docs/performance.md).
+  solve, whatever their size. One solve a step; the dam break's front, column and wall pressures,
+  the Zhou sensors' plateaus and the solitary crests stay within the round-off chaos of ``carry``
+  (docs/performance.md, "One solve a step": but for the column's last point, moved by a late
+  splash; with the paper's rules, unstable without shifting under both, ``lagged`` degrades sooner).
 
 With ``resolve`` and ``carry`` a re-solve is made only when a new negative pressure is below
 ``-tolerance`` (``solver.free_surface.tension_tolerance`` times rho0 |g| dx, the hydrostatic
