@@ -110,6 +110,46 @@ def test_rows_that_store_an_upper_entry_first_are_smoothed_over_the_whole_row():
                                atol=1e-14)
 
 
+def _with_dirichlet_rows(A, rows):
+    A = A.copy()
+    b = np.zeros(A.shape[0])
+    fix_rows(A, b, rows, 0.0, 4.0)  # as the PPE: zeros left in the row, the diagonal slot kept
+    return A
+
+
+def test_the_amg_set_up_drops_the_couplings_to_fixed_unknowns():
+    A = _with_dirichlet_rows(_poisson(32), np.arange(0, 1024, 7))
+    F = amg.without_fixed_couplings(A)
+    S = A.copy()
+    S.sum_duplicates()
+    S.eliminate_zeros()
+    fixed = np.zeros(A.shape[0], dtype=bool)
+    fixed[np.arange(0, 1024, 7)] = True
+    D, E = S.toarray(), F.toarray()
+    assert np.array_equal(E[fixed], D[fixed])  # fixed rows: their diagonal alone
+    free = ~fixed
+    assert np.array_equal(E[np.ix_(free, free)], D[np.ix_(free, free)])  # free couplings untouched
+    assert not E[np.ix_(free, fixed)].any() and D[np.ix_(free, fixed)].any()  # couplings to fixed ones gone
+    assert np.array_equal(np.diag(E), np.diag(D))
+    # the solve of the full matrix with that hierarchy still reaches the tolerance
+    b = A @ np.random.default_rng(6).random(A.shape[0])
+    h = amg.Hierarchy.from_matrix(A, "ruge_stuben")
+    assert h.n_levels >= 2
+    x, its, res = amg.bicgstab_amg(A, b, np.zeros_like(b), h, 1e-10, 200, 1)
+    assert res <= 1e-10 and its <= 15
+
+
+def test_a_single_level_hierarchy_factorises_the_full_matrix():
+    """Below pyamg's coarsest size the hierarchy is one LU: of the matrix itself, couplings to the
+    fixed unknowns included, so that the preconditioner is exact and one iteration solves."""
+    A = _with_dirichlet_rows(_poisson(10), np.array([0, 11, 45, 99]))
+    h = amg.Hierarchy.from_matrix(A, "ruge_stuben")
+    assert h.n_levels == 1
+    b = A @ np.random.default_rng(7).random(A.shape[0])
+    x, its, res = amg.bicgstab_amg(A, b, np.zeros_like(b), h, 1e-10, 200, 1)
+    assert its == 1 and res <= 1e-10
+
+
 def test_duplicate_entries_are_summed_like_a_canonical_matrix():
     """The PPE keeps the duplicates of dummies mapped onto their owners; the solve must not care."""
     A = _poisson(32)

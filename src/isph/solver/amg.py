@@ -72,6 +72,26 @@ def build_pyamg(A: sp.csr_matrix, method: str, max_coarse: int = 300):
     return AMG_METHODS.get(method)(A, max_coarse)
 
 
+def without_fixed_couplings(A: sp.csr_matrix) -> sp.csr_matrix:
+    """``A`` less the entries a_ij (i != j) in the columns of rows that fix their unknown (a row whose
+    only non-zero is its diagonal: the PPE's Dirichlet rows, surface and released fluid, dry walls).
+    Those unknowns are known, so the AMG set-up need not interpolate them or from them: on the dam
+    break after the impact the first coarse level has 1,795 instead of 2,104 rows and a whole run
+    needs 6.4 instead of 7.35 PPE iterations a step (docs/performance.md). The fine level of every
+    V-cycle still smooths with the full current matrix; only the coarse levels are built from this."""
+    S = sp.csr_matrix(A, copy=True)
+    S.sum_duplicates()  # canonical: sorted rows, no duplicates
+    S.eliminate_zeros()
+    n = S.shape[0]
+    first = S.indices[np.minimum(S.indptr[:-1], max(S.nnz - 1, 0))] if S.nnz else np.zeros(n, dtype=np.int32)
+    fixed = (np.diff(S.indptr) == 1) & (first == np.arange(n))
+    if fixed.any():
+        rows = np.repeat(np.arange(n), np.diff(S.indptr))
+        S.data[fixed[S.indices] & (S.indices != rows)] = 0.0
+        S.eliminate_zeros()
+    return S
+
+
 def _blocks(n: int) -> np.ndarray:
     """Row-block boundaries of a level of n rows (fixed by n alone)."""
     nb = max(1, min(N_BLOCKS, n // MIN_BLOCK_ROWS))
@@ -120,7 +140,9 @@ class Hierarchy:
 
     @classmethod
     def from_matrix(cls, A: sp.csr_matrix, method: str, max_coarse: int = 300) -> "Hierarchy":
-        ml = build_pyamg(A, method, max_coarse)
+        """The hierarchy pyamg builds for ``A`` without its couplings to fixed unknowns
+        (:func:`without_fixed_couplings`); a single level keeps ``A`` itself for its LU."""
+        ml = build_pyamg(without_fixed_couplings(A), method, max_coarse)
         levels = ml.levels
         sizes = np.array([lvl.A.shape[0] for lvl in levels], dtype=np.int64)
         vec_start = np.concatenate([[0], np.cumsum(sizes)]).astype(np.int64)
