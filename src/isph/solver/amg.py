@@ -76,8 +76,8 @@ def without_fixed_couplings(A: sp.csr_matrix) -> sp.csr_matrix:
     """``A`` less the entries a_ij (i != j) in the columns of rows that fix their unknown (a row whose
     only non-zero is its diagonal: the PPE's Dirichlet rows, surface and released fluid, dry walls).
     Those unknowns are known, so the AMG set-up need not interpolate them or from them: on the dam
-    break after the impact the first coarse level has 1,795 instead of 2,104 rows and a whole run
-    needs 6.4 instead of 7.35 PPE iterations a step (docs/performance.md). The fine level of every
+    break at t = 0.6 s the first coarse level has 1,802 instead of 2,104 rows and a whole run
+    needs 6.43 instead of 7.35 PPE iterations a step (docs/performance.md). The fine level of every
     V-cycle still smooths with the full current matrix; only the coarse levels are built from this."""
     S = sp.csr_matrix(A, copy=True)
     S.sum_duplicates()  # canonical: sorted rows, no duplicates
