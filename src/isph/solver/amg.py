@@ -83,12 +83,11 @@ def without_fixed_couplings(A: sp.csr_matrix) -> sp.csr_matrix:
     S.sum_duplicates()  # canonical: sorted rows, no duplicates
     S.eliminate_zeros()
     n = S.shape[0]
-    first = S.indices[np.minimum(S.indptr[:-1], max(S.nnz - 1, 0))] if S.nnz else np.zeros(n, dtype=np.int32)
-    fixed = (np.diff(S.indptr) == 1) & (first == np.arange(n))
-    if fixed.any():
-        rows = np.repeat(np.arange(n), np.diff(S.indptr))
-        S.data[fixed[S.indices] & (S.indices != rows)] = 0.0
-        S.eliminate_zeros()
+    rows = np.repeat(np.arange(n), np.diff(S.indptr))
+    off = S.indices != rows
+    fixed = (np.bincount(rows[off], minlength=n) == 0) & (np.diff(S.indptr) > 0)  # the diagonal alone
+    S.data[off & fixed[S.indices]] = 0.0
+    S.eliminate_zeros()
     return S
 
 
@@ -291,15 +290,13 @@ def _gs_block_from_zero(ptr, idx, val, p0, z0, dinv, x, b, o, lo, hi):
 
 
 @numba.njit(cache=True, parallel=True)
-def _gs_blocks(ptr, idx, val, p0, z0, dinv, x, b, o, blocks, b0, nb, xold, backward):
+def _gs_blocks(ptr, idx, val, p0, z0, dinv, x, b, o, blocks, b0, nb, xold, backward, from_zero):
     for blk in numba.prange(nb):
-        _gs_block(ptr, idx, val, p0, z0, dinv, x, b, o, blocks[b0 + blk], blocks[b0 + blk + 1], xold, True, backward)
-
-
-@numba.njit(cache=True, parallel=True)
-def _gs_blocks_from_zero(ptr, idx, val, p0, z0, dinv, x, b, o, blocks, b0, nb):
-    for blk in numba.prange(nb):
-        _gs_block_from_zero(ptr, idx, val, p0, z0, dinv, x, b, o, blocks[b0 + blk], blocks[b0 + blk + 1])
+        lo, hi = blocks[b0 + blk], blocks[b0 + blk + 1]
+        if from_zero:
+            _gs_block_from_zero(ptr, idx, val, p0, z0, dinv, x, b, o, lo, hi)
+        else:
+            _gs_block(ptr, idx, val, p0, z0, dinv, x, b, o, lo, hi, xold, True, backward)
 
 
 @numba.njit(cache=True)
@@ -308,18 +305,16 @@ def _hybrid_gs(ptr, idx, val, p0, z0, dinv, n, x, b, o, blocks, b0, nb, xold, ba
     blocks from before the sweep, so that blocks are independent and run in parallel; one
     block is plain Gauss-Seidel. ``from_zero``: a forward sweep of an x that is 0 (the values of
     other blocks are then 0 and need no copy)."""
-    if from_zero:
-        if nb == 1:
+    if nb == 1:
+        if from_zero:
             _gs_block_from_zero(ptr, idx, val, p0, z0, dinv, x, b, o, 0, n)
         else:
-            _gs_blocks_from_zero(ptr, idx, val, p0, z0, dinv, x, b, o, blocks, b0, nb)
+            _gs_block(ptr, idx, val, p0, z0, dinv, x, b, o, 0, n, xold, False, backward)
         return
-    if nb == 1:
-        _gs_block(ptr, idx, val, p0, z0, dinv, x, b, o, 0, n, xold, False, backward)
-        return
-    for i in range(n):
-        xold[o + i] = x[o + i]
-    _gs_blocks(ptr, idx, val, p0, z0, dinv, x, b, o, blocks, b0, nb, xold, backward)
+    if not from_zero:
+        for i in range(n):
+            xold[o + i] = x[o + i]
+    _gs_blocks(ptr, idx, val, p0, z0, dinv, x, b, o, blocks, b0, nb, xold, backward, from_zero)
 
 
 @numba.njit(cache=True)

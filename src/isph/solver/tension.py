@@ -32,6 +32,8 @@ Only the rows of the released particles change between passes (no re-assembly).
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from ..registry import Registry
@@ -130,19 +132,12 @@ class CarryRelease(TensionRelease):
 
 
 class LaggedRelease(CarryRelease):
-    """``lagged``: :class:`CarryRelease` without re-solves; the step's new negatives are set to 0 and
-    released from the next step (``tension_tolerance`` does not apply; ``tension_passes = 0`` still
-    allows tension)."""
+    """``lagged``: :class:`CarryRelease` with no re-solve - every new negative, whatever its size, is
+    below the tolerance: set to 0 and released from the next step (``tension_tolerance`` does not
+    apply; ``tension_passes = 0`` still allows tension)."""
 
-    def apply(self, A, b, p, candidates, released, diag, solve):
-        if self.passes == 0:
-            return p, released, 0, 0, None
-        negative = self.new_negatives(p, candidates, released)
-        if negative.any():
-            released |= negative
-            p = p.copy()
-            p[:candidates.shape[0]][negative] = 0.0
-        return p, released, 0, 0, None
+    def __init__(self, passes: int = 2, tolerance: float = 0.0):
+        super().__init__(passes, math.inf)
 
 
 #: ``solver.free_surface.tension_release``: classes built with (passes, tolerance in Pa)
