@@ -188,3 +188,26 @@ def test_lopsided_corner_stencil_falls_back_to_a_linearly_exact_row(name):
     assert op.fallback[5]
     g = op.gradient(4.0 * x[:, 0] - 3.0 * x[:, 1])
     np.testing.assert_allclose(g[5], [4.0, -3.0], rtol=1e-9)
+
+
+def test_the_fast_eigenvalue_test_gives_the_exact_tests_answer_on_both_sides_of_the_threshold():
+    """sym3_min_eigenvalue_at_least decides C1_KI's and MLS's fallback without trigonometry where
+    Sylvester's criterion proves the answer; it must agree with the eigenvalue itself, also for
+    matrices whose smallest eigenvalue lies just above or just below the threshold."""
+    from isph.operators.stencil import SYLVESTER_MARGIN, sym3_min_eigenvalue, sym3_min_eigenvalue_at_least
+
+    rng = np.random.default_rng(11)
+    lmin = 0.03
+    n_fast = 0
+    for k in range(3000):
+        q, _ = np.linalg.qr(rng.standard_normal((3, 3)))
+        lam = rng.uniform(0.0, 1.0, 3)
+        # a third of the cases put the smallest eigenvalue within a few margins of the threshold
+        if k % 3 == 0:
+            lam[0] = lmin + rng.uniform(-4.0, 4.0) * SYLVESTER_MARGIN
+        m = q @ np.diag(lam) @ q.T
+        args = (m[0, 0], m[0, 1], m[0, 2], m[1, 1], m[1, 2], m[2, 2])
+        exact = sym3_min_eigenvalue(*args) >= lmin
+        assert sym3_min_eigenvalue_at_least(*args, lmin) == exact, (lam, exact)
+        n_fast += lam.min() > lmin + SYLVESTER_MARGIN
+    assert n_fast > 1000  # the fast path is exercised, not only the exact one

@@ -19,6 +19,8 @@ def _assert_matches_brute_force(x, radius):
     np.testing.assert_array_equal(nl.yij, x[rows, 1] - x[j, 1])
     np.testing.assert_allclose(nl.rij, np.hypot(nl.xij, nl.yij), rtol=1e-15)
     assert np.all(nl.rij < radius)
+    for i in range(nl.n):  # every row sorted by index (the AMG smoother's lower-first rows need it)
+        assert np.all(np.diff(nl.indices[nl.offsets[i]:nl.offsets[i + 1]]) > 0)
     return nl
 
 
@@ -72,3 +74,27 @@ def test_empty_and_bad_input():
         find_neighbours(np.zeros((3, 2)), 0.0)
     with pytest.raises(ValueError, match="non-finite"):
         find_neighbours(np.array([[0.0, np.nan]]), 1.0)
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_rows_of_the_first_particles_only_are_the_full_search_rows_and_the_others_are_empty(seed):
+    rng = np.random.default_rng(seed)
+    x = rng.random((400, 2))
+    full = find_neighbours(x, 0.08)
+    n_rows = int(rng.integers(0, 400))
+    part = find_neighbours(x, 0.08, n_rows=n_rows)
+    assert part.n == full.n
+    np.testing.assert_array_equal(part.counts()[n_rows:], 0)
+    k = full.offsets[n_rows]
+    np.testing.assert_array_equal(part.offsets[:n_rows + 1], full.offsets[:n_rows + 1])
+    for name in ("indices", "xij", "yij", "rij"):
+        np.testing.assert_array_equal(getattr(part, name), getattr(full, name)[:k])
+    with pytest.raises(ValueError, match="n_rows"):
+        find_neighbours(x, 0.08, n_rows=401)
+
+
+def test_rows_are_sorted_when_the_particle_order_has_no_spatial_order():
+    rng = np.random.default_rng(3)
+    g = np.arange(30) * 0.01
+    x = np.array([(a, b) for a in g for b in g])[rng.permutation(900)]
+    _assert_matches_brute_force(x, radius=0.026)

@@ -19,7 +19,7 @@ from __future__ import annotations
 import numba
 
 from .base import GradientScheme
-from .stencil import SFDI_MIN_DETERMINANT, Stencil, fallback_row, sym3_inverse, sym3_min_eigenvalue
+from .stencil import SFDI_MIN_DETERMINANT, Stencil, fallback_row, sym3_inverse, sym3_min_eigenvalue_at_least
 
 U = numba.uint64
 
@@ -56,7 +56,7 @@ def _c1ki_coefficients(offsets, indices, xij, yij, rij, w, dwdr, volume, h, lmin
         ok = m >= 3 and a > 0.0
         if ok:
             ia = 1.0 / a
-            ok = sym3_min_eigenvalue(1.0, b * ia, c * ia, d * ia, e * ia, f * ia) >= lmin
+            ok = sym3_min_eigenvalue_at_least(1.0, b * ia, c * ia, d * ia, e * ia, f * ia, lmin)
         if not ok:
             fallback_row(i, lo, hi, indices, xij, yij, rij, w, dwdr, volume, dmin, cx, cy)
             fallback[i] = True

@@ -18,7 +18,7 @@ import numba
 
 from .base import GradientScheme
 from .c1ki import MIN_MOMENT_EIGENVALUE
-from .stencil import SFDI_MIN_DETERMINANT, Stencil, fallback_row, sym3_inverse, sym3_min_eigenvalue
+from .stencil import SFDI_MIN_DETERMINANT, Stencil, fallback_row, sym3_inverse, sym3_min_eigenvalue_at_least
 
 
 @numba.njit(cache=True, inline="always")
@@ -60,7 +60,7 @@ def _mls_coefficients(offsets, indices, xij, yij, rij, w, dwdr, volume, h, lmin,
         ok = m >= 3 and a0 > 0.0
         if ok:
             ia = 1.0 / a0
-            ok = sym3_min_eigenvalue(1.0, a1 * ia, a2 * ia, a3 * ia, a4 * ia, a5 * ia) >= lmin
+            ok = sym3_min_eigenvalue_at_least(1.0, a1 * ia, a2 * ia, a3 * ia, a4 * ia, a5 * ia, lmin)
         if not ok:
             fallback_row(i, lo, hi, indices, xij, yij, rij, w, dwdr, volume, dmin, cx, cy)
             fallback[i] = True

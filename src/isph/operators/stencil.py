@@ -51,7 +51,8 @@ class Stencil:
         return self.neighbours.n
 
     @classmethod
-    def build(cls, positions: np.ndarray, volume, h: float, kernel: Kernel | str = "cubic_spline") -> "Stencil":
+    def build(cls, positions: np.ndarray, volume, h: float, kernel: Kernel | str = "cubic_spline",
+              n_rows: int | None = None) -> "Stencil":
         """Search neighbours within the kernel support and evaluate the kernel on every pair.
 
         Args:
@@ -59,13 +60,15 @@ class Stencil:
             volume: scalar or (N,) particle volumes (m^2).
             h: smoothing length (m).
             kernel: a :class:`Kernel` or its registry name.
+            n_rows: only the first n_rows particles get a row (default: all); the others are
+                neighbours only (the solver's dummy particles, :func:`isph.sph.neighbours.find_neighbours`).
         """
         if isinstance(kernel, str):
             kernel = get_kernel(kernel)
         if not (np.isfinite(h) and h > 0.0):
             raise ValueError(f"smoothing length h must be positive, got {h}")
         positions = np.asarray(positions, dtype=np.float64)
-        nl = find_neighbours(positions, kernel.radius(h))
+        nl = find_neighbours(positions, kernel.radius(h), n_rows)
         w, dwdr = kernel.evaluate(nl.rij, h)
         vol = np.broadcast_to(np.asarray(volume, dtype=np.float64), (nl.n,)).copy()
         return cls(nl, w, dwdr, vol, float(h), kernel)
@@ -116,6 +119,29 @@ def sym3_min_eigenvalue(a, b, c, d, e, f):
     else:
         phi = math.acos(r) / 3.0
     return q + 2.0 * p * math.cos(phi + 2.0 * math.pi / 3.0)
+
+
+#: how far above the threshold Sylvester's test must prove the smallest eigenvalue before
+#: :func:`sym3_min_eigenvalue_at_least` trusts it (far above the error of either computation)
+SYLVESTER_MARGIN = 1.0e-6
+
+
+@numba.njit(cache=True, inline="always")
+def sym3_min_eigenvalue_at_least(a, b, c, d, e, f, lmin):
+    """``sym3_min_eigenvalue(a, ..., f) >= lmin``, mostly without its trigonometry: where the three
+    leading minors of M - (lmin + SYLVESTER_MARGIN) I are positive, that matrix is positive definite
+    (Sylvester's criterion) and the smallest eigenvalue of M exceeds lmin by the margin, which is far
+    above the round-off of either test, so both give the same answer; elsewhere (rows near or below the
+    threshold) the eigenvalue itself decides. The acos and cos of the eigenvalue were half the cost of
+    the C1_KI coefficients."""
+    s = lmin + SYLVESTER_MARGIN
+    a1 = a - s
+    d1 = d - s
+    f1 = f - s
+    if a1 > 0.0 and a1 * d1 - b * b > 0.0:
+        if a1 * (d1 * f1 - e * e) - b * (b * f1 - e * c) + c * (b * e - d1 * c) > 0.0:
+            return True
+    return sym3_min_eigenvalue(a, b, c, d, e, f) >= lmin
 
 
 @numba.njit(cache=True, inline="always")

@@ -2,7 +2,8 @@
 (docs/method.md §2.5; docs/plugins.md).
 
 A predictor returns the stencil at r* (the step's one neighbour list for the PPE and the
-operators after it), u* and r*:
+operators after it; rows for the fluid and wall particles, the unknowns: dummy particles are
+neighbours only and their rows are empty), u* and r*:
 
 * ``intermediate`` (default): eq. (14) on the neighbour list at r* = r_n + (u_n + g dt) dt, one search per
   step; r* then gets the viscous part of the displacement;
@@ -37,7 +38,7 @@ class IntermediatePositions(Predictor):
         x_star = ps.x.copy()
         x_star[:nf] += (u_n + c.gravity[None, :] * dt) * dt
         with timer("neighbours"):
-            st = Stencil.build(x_star, volume, c.h, c.kernel)
+            st = Stencil.build(x_star, volume, c.h, c.kernel, ps.n_unknowns)
         with timer("operators"):
             visc = viscous_acceleration(st, ps.u, c.nu, nf)
             u_star[:nf] = u_n + (c.gravity[None, :] + visc) * dt
@@ -54,13 +55,13 @@ class CurrentPositions(Predictor):
         u_star = ps.u.copy()
         x_star = ps.x.copy()
         with timer("neighbours"):
-            st_n = Stencil.build(ps.x, volume, c.h, c.kernel)
+            st_n = Stencil.build(ps.x, volume, c.h, c.kernel, ps.n_unknowns)
         with timer("operators"):
             visc = viscous_acceleration(st_n, ps.u, c.nu, nf)
             u_star[:nf] = u_n + (c.gravity[None, :] + visc) * dt
             x_star[:nf] += u_star[:nf] * dt
         with timer("neighbours"):
-            st = Stencil.build(x_star, volume, c.h, c.kernel)
+            st = Stencil.build(x_star, volume, c.h, c.kernel, ps.n_unknowns)
         return st, u_star, x_star
 
 

@@ -2,8 +2,10 @@
 
 Row ``i`` of a :class:`NeighbourList` holds every particle ``j`` (``i`` itself
 included) with ``|r_i - r_j|^2 < radius^2``; pairs exactly at the support radius
-are excluded, which is harmless because every kernel vanishes there. Pair
-vectors follow the notation of docs/method.md §1.3, ``r_ij = r_i - r_j``.
+are excluded, which is harmless because every kernel vanishes there. A search
+may give rows to the first particles only (``n_rows``): the others are then
+neighbours only, with empty rows. Pair vectors follow the notation of
+docs/method.md §1.3, ``r_ij = r_i - r_j``.
 
 The search bins particles into square cells of side >= radius (counting sort),
 then makes two passes over the particles in parallel: one counts the
@@ -91,11 +93,15 @@ _U = numba.uint64
 
 
 @numba.njit(cache=True, parallel=True)
-def _count_pass(xs, ys, r2max, cell_of, cell_start, sorted_ids, nx, ny, counts):
-    """Neighbours of every particle; particles visited in cell order for locality."""
+def _count_pass(xs, ys, r2max, cell_of, cell_start, sorted_ids, nx, ny, n_rows, counts):
+    """Neighbours of every particle i < n_rows (0 for the others); particles visited in cell order
+    for locality."""
     n = xs.shape[0]
     for s in numba.prange(n):
         i = sorted_ids[_U(s)]
+        if i >= n_rows:
+            counts[_U(i)] = 0
+            continue
         c = cell_of[_U(i)]
         cx = c % nx
         cy = c // nx
@@ -113,53 +119,65 @@ def _count_pass(xs, ys, r2max, cell_of, cell_start, sorted_ids, nx, ny, counts):
         counts[_U(i)] = k
 
 
+#: particles per work chunk of the fill pass (each chunk has its own candidate buffer)
+_FILL_CHUNK = 256
+
+
 @numba.njit(cache=True, parallel=True)
-def _fill_pass(xs, ys, x, y, r2max, cell_of, cell_start, sorted_ids, nx, ny, offsets, indices, xij, yij, rij):
-    """Write the CSR rows counted by :func:`_count_pass` (same test), each row sorted by index: the
-    indices first, then the pair geometry of the sorted row (r_i - r_j from the input arrays, the same
-    values the sorted copies give)."""
+def _fill_pass(xs, ys, x, y, r2max, cell_of, cell_start, sorted_ids, nx, ny, n_rows, offsets, indices, xij, yij,
+               rij, max_count):
+    """Write the CSR rows counted by :func:`_count_pass` (same test), each row sorted by index, then the
+    pair geometry of the sorted row (r_i - r_j from the input arrays, the same values the sorted copies
+    give). A row's candidates are kept branch-free (each is written to the chunk's buffer and kept when
+    it passes the test: a taken-or-not branch on every candidate cost more than the test) and placed by
+    rank (:func:`_place_by_rank`)."""
     n = xs.shape[0]
-    for s in numba.prange(n):
-        i = sorted_ids[_U(s)]
-        c = cell_of[_U(i)]
-        cx = c % nx
-        cy = c // nx
-        xi = xs[_U(s)]
-        yi = ys[_U(s)]
-        lo = offsets[_U(i)]
-        k = lo
-        for gy in range(max(cy - 1, 0), min(cy + 2, ny)):
-            for gx in range(max(cx - 1, 0), min(cx + 2, nx)):
-                g = gy * nx + gx
-                for t in range(cell_start[_U(g)], cell_start[_U(g + 1)]):
-                    dx = xi - xs[_U(t)]
-                    dy = yi - ys[_U(t)]
-                    if dx * dx + dy * dy < r2max:
-                        indices[_U(k)] = sorted_ids[_U(t)]
-                        k += 1
-        _sort_indices(lo, k, indices)
-        for q in range(lo, k):
-            j = indices[_U(q)]
-            dx = xi - x[_U(j)]
-            dy = yi - y[_U(j)]
-            xij[_U(q)] = dx
-            yij[_U(q)] = dy
-            rij[_U(q)] = np.sqrt(dx * dx + dy * dy)
+    n_chunks = (n + _FILL_CHUNK - 1) // _FILL_CHUNK
+    for ch in numba.prange(n_chunks):
+        buf = np.empty(max_count + 1, dtype=np.int32)
+        for s in range(ch * _FILL_CHUNK, min(n, (ch + 1) * _FILL_CHUNK)):
+            i = sorted_ids[_U(s)]
+            if i >= n_rows:
+                continue
+            c = cell_of[_U(i)]
+            cx = c % nx
+            cy = c // nx
+            xi = xs[_U(s)]
+            yi = ys[_U(s)]
+            k = 0
+            for gy in range(max(cy - 1, 0), min(cy + 2, ny)):
+                for gx in range(max(cx - 1, 0), min(cx + 2, nx)):
+                    g = gy * nx + gx
+                    for t in range(cell_start[_U(g)], cell_start[_U(g + 1)]):
+                        dx = xi - xs[_U(t)]
+                        dy = yi - ys[_U(t)]
+                        buf[_U(k)] = sorted_ids[_U(t)]  # slot k is overwritten unless kept
+                        k += dx * dx + dy * dy < r2max
+            lo = offsets[_U(i)]
+            _place_by_rank(buf, k, indices, lo)
+            for q in range(lo, lo + k):
+                j = indices[_U(q)]
+                dx = xi - x[_U(j)]
+                dy = yi - y[_U(j)]
+                xij[_U(q)] = dx
+                yij[_U(q)] = dy
+                rij[_U(q)] = np.sqrt(dx * dx + dy * dy)
 
 
 @numba.njit(cache=True)
-def _sort_indices(lo, hi, indices):
-    """Insertion sort of one CSR row's indices (rows hold ~20 entries in up to nine ascending runs,
-    one per cell). Sorted rows make every pair loop read its neighbours' data in increasing address
-    order: the AMG V-cycle on the PPE matrix ran 1.52 ms with rows in cell order and 1.19 ms with
-    sorted rows (7,800 unknowns)."""
-    for a in range(lo + 1, hi):
-        j = indices[_U(a)]
-        b = a - 1
-        while b >= lo and indices[_U(b)] > j:
-            indices[_U(b + 1)] = indices[_U(b)]
-            b -= 1
-        indices[_U(b + 1)] = j
+def _place_by_rank(buf, k, indices, lo):
+    """indices[lo + r] = buf[a], r the number of entries of buf[:k] below buf[a]: the row sorted (its
+    indices are distinct) with k^2 branch-free comparisons and no data movement. Rows hold ~20 entries
+    in up to nine ascending runs (one per cell); an insertion sort of them cost twice as much (its
+    data-dependent branches mispredict). Sorted rows make every pair loop read its neighbours' data in
+    increasing address order: the AMG V-cycle on the PPE matrix ran 1.52 ms with rows in cell order and
+    1.19 ms with sorted rows (7,800 unknowns)."""
+    for a in range(k):
+        v = buf[_U(a)]
+        r = 0
+        for b in range(k):
+            r += buf[_U(b)] < v
+        indices[_U(lo + r)] = v
 
 
 def _grid(x: np.ndarray, y: np.ndarray, radius: float) -> tuple[float, float, float, int, int]:
@@ -176,12 +194,15 @@ def _grid(x: np.ndarray, y: np.ndarray, radius: float) -> tuple[float, float, fl
         cell *= 2.0  # coarser cells stay correct: a 3x3 block still covers the radius
 
 
-def find_neighbours(positions: np.ndarray, radius: float) -> NeighbourList:
+def find_neighbours(positions: np.ndarray, radius: float, n_rows: int | None = None) -> NeighbourList:
     """All pairs closer than ``radius`` (self pairs included), as CSR lists, each row sorted by index.
 
     Args:
         positions: (N, 2) particle positions (m).
         radius: search radius (m), typically the kernel support 2h.
+        n_rows: only the first ``n_rows`` particles get their row (default: all); the others are
+            neighbours only and their rows are empty. The solver leaves out the dummy particles,
+            whose rows no sum reads (a fifth of the dam break's particles).
     """
     positions = np.asarray(positions, dtype=np.float64)
     if positions.ndim != 2 or positions.shape[1] != 2:
@@ -194,6 +215,9 @@ def find_neighbours(positions: np.ndarray, radius: float) -> NeighbourList:
         return NeighbourList(np.zeros(1, np.int64), np.empty(0, np.int32), empty_f, empty_f, empty_f, radius)
     if not np.all(np.isfinite(positions)):
         raise ValueError("positions contain non-finite values")
+    n_rows = n if n_rows is None else int(n_rows)
+    if not 0 <= n_rows <= n:
+        raise ValueError(f"n_rows must be between 0 and the {n} particles, got {n_rows}")
     x = np.ascontiguousarray(positions[:, 0])
     y = np.ascontiguousarray(positions[:, 1])
     x0, y0, cell, nx, ny = _grid(x, y, radius)
@@ -202,7 +226,7 @@ def find_neighbours(positions: np.ndarray, radius: float) -> NeighbourList:
     ys = y[sorted_ids]
     r2max = float(radius) ** 2
     counts = np.empty(n, dtype=np.int64)
-    _count_pass(xs, ys, r2max, cell_of, cell_start, sorted_ids, nx, ny, counts)
+    _count_pass(xs, ys, r2max, cell_of, cell_start, sorted_ids, nx, ny, n_rows, counts)
     offsets = np.zeros(n + 1, dtype=np.int64)
     np.cumsum(counts, out=offsets[1:])
     nnz = int(offsets[-1])
@@ -210,7 +234,8 @@ def find_neighbours(positions: np.ndarray, radius: float) -> NeighbourList:
     xij = np.empty(nnz, dtype=np.float64)
     yij = np.empty(nnz, dtype=np.float64)
     rij = np.empty(nnz, dtype=np.float64)
-    _fill_pass(xs, ys, x, y, r2max, cell_of, cell_start, sorted_ids, nx, ny, offsets, indices, xij, yij, rij)
+    _fill_pass(xs, ys, x, y, r2max, cell_of, cell_start, sorted_ids, nx, ny, n_rows, offsets, indices, xij, yij,
+               rij, int(counts.max()))
     return NeighbourList(offsets, indices, xij, yij, rij, float(radius))
 
 
