@@ -16,6 +16,8 @@ noisy enough that the correction injects energy (docs/solver-notes.md). The pape
 
 from __future__ import annotations
 
+import math
+
 import numba
 import numpy as np
 
@@ -42,6 +44,33 @@ def _concentration_gradient(offsets, indices, xij, yij, rij, w, dwdr, volume, w_
             gy += f * yij[k]
         out[i, 0] = gx
         out[i, 1] = gy
+
+
+@numba.njit(cache=True)
+def _displacements(grad_c, speed, surface, scale, cap, dr, length):
+    """dr_i = scale U_i grad C_i (scale = -A h dt), its normal part removed at the surface
+    (n = -grad C / |grad C|), capped at ``cap``; ``length`` = |dr| before the cap. One pass with the
+    operations of the former NumPy expressions, in their order (the same bits)."""
+    for i in range(speed.shape[0]):
+        f = scale * speed[i]
+        dx = f * grad_c[i, 0]
+        dy = f * grad_c[i, 1]
+        if surface[i]:
+            gx = grad_c[i, 0]
+            gy = grad_c[i, 1]
+            norm = math.hypot(gx, gy)
+            nx = -gx / max(norm, 1e-300) if norm > 0 else 0.0
+            ny = -gy / max(norm, 1e-300) if norm > 0 else 0.0
+            dot = dx * nx + dy * ny
+            dx = dx - dot * nx
+            dy = dy - dot * ny
+        n = math.hypot(dx, dy)
+        length[i] = n
+        if n > cap:
+            dx *= cap / n
+            dy *= cap / n
+        dr[i, 0] = dx
+        dr[i, 1] = dy
 
 
 def _local_speed(speed: np.ndarray) -> np.ndarray:
@@ -75,17 +104,11 @@ def shift_particles(stencil: Stencil, x: np.ndarray, u: np.ndarray, surface: np.
     _concentration_gradient(nl.offsets, nl.indices, nl.xij, nl.yij, nl.rij, stencil.w, stencil.dwdr,
                             stencil.volume, w_dx, nf, grad_c)
     speed = SHIFTING_SPEEDS.get(speed_scale)(np.sqrt((u[:nf] ** 2).sum(axis=1)))
-    dr = -(coefficient * stencil.h * dt) * speed[:, None] * grad_c
-    if surface.any():
-        g = grad_c[surface]
-        norm = np.hypot(g[:, 0], g[:, 1])
-        n = np.where(norm[:, None] > 0, -g / np.maximum(norm, 1e-300)[:, None], 0.0)
-        d = dr[surface]
-        dr[surface] = d - np.einsum("ij,ij->i", d, n)[:, None] * n
-    length = np.hypot(dr[:, 0], dr[:, 1])
     cap = max_shift * dx
-    too_far = length > cap
-    dr[too_far] *= (cap / length[too_far])[:, None]
+    dr = np.empty((nf, 2))
+    length = np.empty(nf)
+    _displacements(grad_c, np.ascontiguousarray(speed, dtype=np.float64), np.ascontiguousarray(surface, dtype=np.bool_),
+                   -(coefficient * stencil.h * dt), cap, dr, length)
     if correct_velocity:  # first-order correction of the velocity to the new position
         gux = grad_op.gradient(u[:, 0])
         guy = grad_op.gradient(u[:, 1])
