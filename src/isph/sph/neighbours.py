@@ -168,8 +168,9 @@ def _fill_pass(xs, ys, x, y, r2max, cell_of, cell_start, sorted_ids, nx, ny, n_r
 def _place_by_rank(buf, k, indices, lo):
     """indices[lo + r] = buf[a], r the number of entries of buf[:k] below buf[a]: the row sorted (its
     indices are distinct) with k^2 branch-free comparisons and no data movement. Rows hold ~20 entries
-    in up to nine ascending runs (one per cell); an insertion sort of them cost twice as much (its
-    data-dependent branches mispredict). Sorted rows make every pair loop read its neighbours' data in
+    in up to nine ascending runs (one per cell); on the dam break's rows an insertion sort cost more (its
+    data-dependent branches mispredict), on the nearly sorted rows of a fresh 3e5 lattice less
+    (docs/performance.md). Sorted rows make every pair loop read its neighbours' data in
     increasing address order: the AMG V-cycle on the PPE matrix ran 1.52 ms with rows in cell order and
     1.19 ms with sorted rows (7,800 unknowns)."""
     for a in range(k):
