@@ -130,20 +130,17 @@ def _fill_pass(xs, ys, x, y, r2max, cell_of, cell_start, sorted_ids, nx, ny, n_r
     pair geometry of the sorted row (r_i - r_j from the input arrays, the same values the sorted copies
     give). A row's candidates are kept branch-free (each is written to the chunk's buffer and kept when
     it passes the test: a taken-or-not branch on every candidate cost more than the test) and placed by
-    rank (:func:`_place_by_rank`)."""
-    n = xs.shape[0]
-    n_chunks = (n + _FILL_CHUNK - 1) // _FILL_CHUNK
+    rank (:func:`_place_by_rank`). Rows are filled in index order, so the CSR arrays are written
+    front to back (in cell order the writes jump: 113 against 93 ms at 3e5 particles, one thread)."""
+    n_chunks = (n_rows + _FILL_CHUNK - 1) // _FILL_CHUNK
     for ch in numba.prange(n_chunks):
         buf = np.empty(max_count + 1, dtype=np.int32)
-        for s in range(ch * _FILL_CHUNK, min(n, (ch + 1) * _FILL_CHUNK)):
-            i = sorted_ids[_U(s)]
-            if i >= n_rows:
-                continue
+        for i in range(ch * _FILL_CHUNK, min(n_rows, (ch + 1) * _FILL_CHUNK)):
             c = cell_of[_U(i)]
             cx = c % nx
             cy = c // nx
-            xi = xs[_U(s)]
-            yi = ys[_U(s)]
+            xi = x[_U(i)]
+            yi = y[_U(i)]
             k = 0
             for gy in range(max(cy - 1, 0), min(cy + 2, ny)):
                 for gx in range(max(cx - 1, 0), min(cx + 2, nx)):
