@@ -131,7 +131,7 @@ def _fill_pass(xs, ys, x, y, r2max, cell_of, cell_start, sorted_ids, nx, ny, n_r
     give). A row's candidates are kept branch-free (each is written to the chunk's buffer and kept when
     it passes the test: a taken-or-not branch on every candidate cost more than the test) and placed by
     rank (:func:`_place_by_rank`). Rows are filled in index order, so the CSR arrays are written
-    front to back (in cell order the writes jump: 113 against 93 ms at 3e5 particles, one thread)."""
+    front to back (in cell order the writes jumped: 10-15% slower at 3e5 particles, docs/performance.md)."""
     n_chunks = (n_rows + _FILL_CHUNK - 1) // _FILL_CHUNK
     for ch in numba.prange(n_chunks):
         buf = np.empty(max_count + 1, dtype=np.int32)
