@@ -95,7 +95,9 @@ _U = numba.uint64
 @numba.njit(cache=True, parallel=True)
 def _count_pass(xs, ys, r2max, cell_of, cell_start, sorted_ids, nx, ny, n_rows, counts):
     """Neighbours of every particle i < n_rows (0 for the others); particles visited in cell order
-    for locality."""
+    for locality. The same scan of the 3 x 3 cells as :func:`_fill_pass`, but a count with no store:
+    it vectorises, and scanning through the fill's branch-free buffer instead made the whole search
+    10-15% slower (measured 2026-12-20)."""
     n = xs.shape[0]
     for s in numba.prange(n):
         i = sorted_ids[_U(s)]
