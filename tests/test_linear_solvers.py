@@ -139,6 +139,41 @@ def test_the_amg_set_up_drops_the_couplings_to_fixed_unknowns():
     assert res <= 1e-10 and its <= 15
 
 
+def _without_fixed_couplings_by_numpy(A):
+    """The reference construction: canonical copy, zeros dropped, then the off-diagonal entries in the
+    columns of rows whose only non-zero is the diagonal zeroed and dropped."""
+    S = sp.csr_matrix(A, copy=True)
+    S.sum_duplicates()
+    S.eliminate_zeros()
+    n = S.shape[0]
+    rows = np.repeat(np.arange(n), np.diff(S.indptr))
+    off = S.indices != rows
+    fixed = (np.bincount(rows[off], minlength=n) == 0) & (np.diff(S.indptr) > 0)
+    S.data[off & fixed[S.indices]] = 0.0
+    S.eliminate_zeros()
+    return S
+
+
+def test_the_compiled_drop_of_fixed_couplings_gives_the_reference_matrix_and_leaves_its_input_alone():
+    A = _with_dirichlet_rows(_poisson(24), np.arange(3, 576, 11))  # fixed rows with stored zeros
+    # every row stored twice over, each entry halved and the halves in reverse order: duplicates, unsorted
+    n = A.shape[0]
+    ptr = np.concatenate([[0], np.cumsum(2 * np.diff(A.indptr))])
+    idx = np.concatenate([np.concatenate([A.indices[a:b], A.indices[a:b][::-1]])
+                          for a, b in zip(A.indptr[:-1], A.indptr[1:])])
+    val = np.concatenate([np.concatenate([A.data[a:b], A.data[a:b][::-1]]) / 2
+                          for a, b in zip(A.indptr[:-1], A.indptr[1:])])
+    dup = sp.csr_matrix((val, idx, ptr), shape=(n, n))
+    assert not dup.has_canonical_format
+    for M in (A, dup):
+        before = (M.indptr.copy(), M.indices.copy(), M.data.copy())
+        F, ref = amg.without_fixed_couplings(M), _without_fixed_couplings_by_numpy(M)
+        assert np.array_equal(F.indptr, ref.indptr) and np.array_equal(F.indices, ref.indices)
+        assert np.array_equal(F.data, ref.data)
+        assert all(np.array_equal(a, b) for a, b in zip(before, (M.indptr, M.indices, M.data)))
+    assert amg.without_fixed_couplings(A).nnz < A.nnz
+
+
 def test_a_single_level_hierarchy_factorises_the_full_matrix():
     """Below pyamg's coarsest size the hierarchy is one LU: of the matrix itself, couplings to the
     fixed unknowns included, so that the preconditioner is exact and one iteration solves."""
