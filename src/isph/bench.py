@@ -130,7 +130,10 @@ def _still_tank_for(n_target: int):
 
 def bench_solver_case(case, steps: int, warmup: int = 3, label: str | None = None) -> SolverBenchRecord:
     """Time ``steps`` projection steps of ``case`` from its initial state, after ``warmup`` steps
-    (Numba compilation, first AMG hierarchy). The time step is the case's dt."""
+    (Numba compilation, first AMG hierarchy). Each step takes the run loop's time step
+    (:func:`isph.runtime.simulation.next_dt`: the case's dt, cut by its CFL rule). Every call starts
+    afresh (new particles, new solver state), so repeated calls time the same steps."""
+    from .runtime.simulation import next_dt
     from .setup.initial_state import build_particles
     from .solver.stepping import Model, StageTimer, step
 
@@ -139,16 +142,37 @@ def bench_solver_case(case, steps: int, warmup: int = 3, label: str | None = Non
     dt = case.time.dt
     warm = StageTimer()
     for _ in range(warmup):
-        step(ps, model, dt, warm)
+        report = step(ps, model, dt, warm)
+        dt = next_dt(case, report.max_speed, report.max_speed_body)
     timer = StageTimer()
     iterations = []
     t0 = time.perf_counter()
     for _ in range(steps):
-        iterations.append(step(ps, model, dt, timer).ppe_iterations)
+        report = step(ps, model, dt, timer)
+        iterations.append(report.ppe_iterations)
+        dt = next_dt(case, report.max_speed, report.max_speed_body)
     wall = time.perf_counter() - t0
     return SolverBenchRecord(
         label or case.name, ps.n, ps.n_fluid, steps, wall / steps, ps.n * steps / wall, float(np.mean(iterations)),
         {k: v / steps for k, v in sorted(timer.seconds.items())})
+
+
+def best_of_rounds(jobs: Sequence[tuple[str, object, int]], repeats: int, progress=print) -> list[SolverBenchRecord]:
+    """The fastest of ``repeats`` timings of each job (label, case, steps), the jobs run in turn in every
+    round (1, 2, 3, 1, 2, 3, ...) so that a slow spell of a shared machine does not fall on one job's
+    repetitions alone. The steps are the same in every repetition (each starts afresh)."""
+    best: dict[int, SolverBenchRecord] = {}
+    for round_ in range(repeats):
+        for k, (label, case, steps) in enumerate(jobs):
+            r = bench_solver_case(case, steps, label=label)
+            if repeats > 1:
+                progress(f"  {label}: round {round_ + 1} / {repeats}, {1e6 / r.particle_steps_per_second:.2f} us a "
+                         "particle-step")
+            if k not in best or r.seconds_per_step < best[k].seconds_per_step:
+                best[k] = r
+    out = [best[k] for k in range(len(jobs))]
+    progress(format_solver_records(out, header=False))
+    return out
 
 
 def _dam_break_for(n_target: int):
@@ -165,30 +189,33 @@ def _dam_break_for(n_target: int):
 
 def bench_solver(targets: Sequence[str] = ("dam_break", "dam_break_scaling", "still_tank"), steps: int = 50,
                  still_sizes: Sequence[int] = (1_000, 10_000, 100_000, 1_000_000),
-                 dam_sizes: Sequence[int] = (10_000, 30_000, 100_000, 300_000), progress=print):
-    """The solver benchmark: the dam break at the paper's resolution (60 x 120 fluid) and at about
-    30,000 fluid particles (120 x 240); the first steps of the dam break from 1e4 to 3e5 particles
-    (the cost per particle-step should not grow with N); the still tank from 1e3 to 1e6 particles."""
+                 dam_sizes: Sequence[int] = (10_000, 30_000, 100_000, 300_000), repeats: int = 1, progress=print):
+    """The solver benchmark, each figure the fastest of ``repeats`` (:func:`best_of_rounds`): the dam
+    break at the paper's resolution (60 x 120 fluid) and at about 30,000 fluid particles (120 x 240);
+    the same first ``steps`` steps of the dam break from 1e4 to 3e5 particles (the cost per
+    particle-step should not grow with N: :func:`scaling_ratio`); the still tank from 1e3 to 1e6
+    particles (fewer steps for the largest)."""
     from .setup.cases import load_case
 
     out = []
     if "dam_break" in targets:
-        for dx, label in ((0.5 / 60, "dam_break 60x120"), (0.5 / 120, "dam_break 120x240")):
-            case = load_case("dam_break", [f"resolution.dx={dx!r}"])
-            out.append(bench_solver_case(case, steps, label=label))
-            progress(format_solver_records(out[-1:], header=False))
+        jobs = [(label, load_case("dam_break", [f"resolution.dx={dx!r}"]), steps)
+                for dx, label in ((0.5 / 60, "dam_break 60x120"), (0.5 / 120, "dam_break 120x240"))]
+        out += best_of_rounds(jobs, repeats, progress)
     if "dam_break_scaling" in targets:
-        for n in dam_sizes:
-            k = max(5, min(steps, int(steps * 1e5 / n)))
-            out.append(bench_solver_case(_dam_break_for(n), k, label=f"dam_break ~{n:.0e}"))
-            progress(format_solver_records(out[-1:], header=False))
+        jobs = [(f"dam_break ~{n:.0e}", _dam_break_for(n), steps) for n in dam_sizes]
+        out += best_of_rounds(jobs, repeats, progress)
     if "still_tank" in targets:
-        for n in still_sizes:
-            case = _still_tank_for(n)
-            k = max(3, min(steps, int(steps * 1e5 / n)))
-            out.append(bench_solver_case(case, k, label=f"still_tank ~{n:.0e}"))
-            progress(format_solver_records(out[-1:], header=False))
+        jobs = [(f"still_tank ~{n:.0e}", _still_tank_for(n), max(3, min(steps, int(steps * 1e5 / n))))
+                for n in still_sizes]
+        out += best_of_rounds(jobs, repeats, progress)
     return out
+
+
+def scaling_ratio(records: Sequence[SolverBenchRecord]) -> float | None:
+    """Largest over smallest cost per particle-step of the dam break's scaling case (None without it)."""
+    costs = [1.0 / r.particle_steps_per_second for r in records if r.case.startswith("dam_break ~")]
+    return max(costs) / min(costs) if len(costs) > 1 else None
 
 
 _STAGES = ("neighbours", "operators", "free_surface", "ppe_assembly", "ppe_solve")

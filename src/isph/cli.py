@@ -182,7 +182,9 @@ def _add_bench(sub) -> None:
             "search on uniformly random particles in the unit square (h = 1.3 dx), and prepare/apply "
             "of every gradient scheme on scrambled-Halton nodes. `solver` times whole projection steps "
             "(particle-steps per second, time per stage, PPE iterations) on the dam break at 60 x 120 and "
-            "120 x 240 fluid particles and on the still tank from 1e3 to 1e6 particles. `memory` runs the "
+            "120 x 240 fluid particles, on the same first steps of the dam break at 1e4, 3e4, 1e5 and 3e5 "
+            "particles (and the ratio of the largest to the smallest cost per particle-step), and on the still "
+            "tank from 1e3 to 1e6 particles; the repetitions run in rounds (several minutes). `memory` runs the "
             "still tank of --n particles (default 1e5) for --steps steps (default 2000) through the real run "
             "loop and reports the resident and peak memory every 200 steps. `run` times whole runs through "
             "the run loop: the paper's dam break (60 x 120) to 1.7 s and its first 0.5 s at about 30,000 "
@@ -217,6 +219,7 @@ def _cmd_bench(args) -> int:
         format_records,
         format_solver_records,
         records_as_dicts,
+        scaling_ratio,
     )
 
     targets = args.targets or ["neighbours", "gradients"]
@@ -232,7 +235,11 @@ def _cmd_bench(args) -> int:
     if "solver" in targets:
         print(format_solver_records([]))
         sizes = args.n or [1_000, 10_000, 100_000, 1_000_000]
-        solver = bench_solver(steps=args.steps or 50, still_sizes=sizes, progress=print)
+        solver = bench_solver(steps=args.steps or 50, still_sizes=sizes, repeats=args.repeats, progress=print)
+        ratio = scaling_ratio(solver)
+        if ratio is not None:
+            print(f"scaling: the dam break's first {args.steps or 50} steps from 1e4 to 3e5 particles, largest / "
+                  f"smallest cost per particle-step {ratio:.2f} (best of {args.repeats})")
     runs = []
     if "run" in targets:
         from .bench import bench_run, format_run_records
@@ -256,7 +263,8 @@ def _cmd_bench(args) -> int:
         args.out.mkdir(parents=True, exist_ok=True)
         path = args.out / "bench.json"
         path.write_text(json.dumps({"environment": environment(), "records": records_as_dicts(records),
-                                    "solver": [asdict(r) for r in solver], "runs": [asdict(r) for r in runs],
+                                    "solver": [asdict(r) for r in solver], "scaling_ratio": scaling_ratio(solver),
+                                    "runs": [asdict(r) for r in runs],
                                     "memory": [asdict(m) for m in memory]}, indent=1))
         print(f"wrote {path}")
     return 0
