@@ -187,6 +187,10 @@ def _dam_break_for(n_target: int):
     return load_case("dam_break", [f"resolution.dx={dx!r}"])
 
 
+#: the label of the scaling case's records (followed by the target size): :func:`scaling_ratio` reads them
+SCALING_LABEL = "dam_break ~"
+
+
 def bench_solver(targets: Sequence[str] = ("dam_break", "dam_break_scaling", "still_tank"), steps: int = 50,
                  still_sizes: Sequence[int] = (1_000, 10_000, 100_000, 1_000_000),
                  dam_sizes: Sequence[int] = (10_000, 30_000, 100_000, 300_000), repeats: int = 1, progress=print):
@@ -203,7 +207,7 @@ def bench_solver(targets: Sequence[str] = ("dam_break", "dam_break_scaling", "st
                 for dx, label in ((0.5 / 60, "dam_break 60x120"), (0.5 / 120, "dam_break 120x240"))]
         out += best_of_rounds(jobs, repeats, progress)
     if "dam_break_scaling" in targets:
-        jobs = [(f"dam_break ~{n:.0e}", _dam_break_for(n), steps) for n in dam_sizes]
+        jobs = [(f"{SCALING_LABEL}{n:.0e}", _dam_break_for(n), steps) for n in dam_sizes]
         out += best_of_rounds(jobs, repeats, progress)
     if "still_tank" in targets:
         jobs = [(f"still_tank ~{n:.0e}", _still_tank_for(n), max(3, min(steps, int(steps * 1e5 / n))))
@@ -214,7 +218,7 @@ def bench_solver(targets: Sequence[str] = ("dam_break", "dam_break_scaling", "st
 
 def scaling_ratio(records: Sequence[SolverBenchRecord]) -> float | None:
     """Largest over smallest cost per particle-step of the dam break's scaling case (None without it)."""
-    costs = [1.0 / r.particle_steps_per_second for r in records if r.case.startswith("dam_break ~")]
+    costs = [1.0 / r.particle_steps_per_second for r in records if r.case.startswith(SCALING_LABEL)]
     return max(costs) / min(costs) if len(costs) > 1 else None
 
 
