@@ -1,7 +1,8 @@
 """Algebraic multigrid for the PPE: pyamg builds the hierarchy, Numba runs the solve.
 
 pyamg's set-up (strength of connection, splitting or aggregation, interpolation, Galerkin
-products) is compiled C++ and worth keeping; its solve phase is a Python recursion calling
+products) is compiled C++ and worth keeping (classical AMG's interpolation is computed here, the same
+bits in less time: :mod:`.ruge_stuben`); its solve phase is a Python recursion calling
 one C++ routine per smoothing sweep, wrapped by scipy's Python Krylov loop. At the sizes of a
 laptop run (1e4-1e5 unknowns) that Python overhead is as large as the arithmetic, and all of
 it runs on one core. Here the hierarchy is copied once into flat arrays and the whole
@@ -34,6 +35,7 @@ import scipy.linalg as sla
 import scipy.sparse as sp
 
 from ..registry import Registry
+from .ruge_stuben import ruge_stuben
 
 #: indices are cast to unsigned in the hot loops: Numba then skips its negative-index
 #: wrap-around test, which made a CSR product 2x slower than scipy's
@@ -46,9 +48,8 @@ N_BLOCKS = 8
 
 
 def _ruge_stuben(A: sp.csr_matrix, max_coarse: int):
-    import pyamg
-
-    return pyamg.ruge_stuben_solver(A, max_coarse=max_coarse, keep=False)
+    """pyamg's ``ruge_stuben_solver``, bit for bit, with a compiled interpolation (:mod:`.ruge_stuben`)."""
+    return ruge_stuben(A, max_coarse)
 
 
 def _smoothed_aggregation(A: sp.csr_matrix, max_coarse: int):
