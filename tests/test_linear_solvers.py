@@ -37,6 +37,46 @@ def test_compiled_vcycle_is_pyamgs_vcycle(method, monkeypatch):
     np.testing.assert_allclose(mine, theirs, rtol=1e-10, atol=1e-12 * np.abs(theirs).max())
 
 
+def _fluid_and_walls(n: int, seed: int):
+    """A 2-D Laplacian for the fluid (n x n) and, after it, a row of wall unknowns, each the weighted average
+    of the fluid beside it (the PPE's extrapolated wall rows), the bottom fluid row coupled to them. ``seed``
+    draws the weights: two seeds are the same walls after the fluid has moved."""
+    rng = np.random.default_rng(seed)
+    nf = n * n
+    A = sp.lil_matrix((nf + n, nf + n))
+    A[:nf, :nf] = pyamg.gallery.poisson((n, n), format="lil").astype(float)
+    for k in range(n):
+        cols = [c for c in (k - 1, k, k + 1) if 0 <= c < n]
+        w = rng.random(len(cols)) + 0.2
+        A[nf + k, nf + k] = 1.0
+        for c, wc in zip(cols, w / w.sum()):
+            A[nf + k, c] = -wc
+        A[k, nf + k] = -1.0
+        A[k, k] += 1.0
+    A = sp.csr_matrix(A)
+    A.sort_indices()
+    return A, nf
+
+
+def test_the_wall_sweep_leaves_the_wall_rows_of_a_kept_hierarchys_cycle_satisfied():
+    """The backward post-smoothing updates the wall rows (the last ones) before the fluid values they average,
+    and a hierarchy built before the fluid moved interpolates the old weights: without the final sweep over
+    the wall rows their residual after a cycle is of the order of the input; with it, round-off."""
+    old, nf = _fluid_and_walls(40, 1)
+    A, _ = _fluid_and_walls(40, 2)
+    h = amg.Hierarchy.from_matrix(old, "ruge_stuben")
+    v = np.random.default_rng(4).random(A.shape[0])
+    without = v - A @ amg.vcycle(A, h, v, sweeps=1)
+    with_sweep = v - A @ amg.vcycle(A, h, v, sweeps=1, wall_rows_from=nf)
+    assert np.abs(without[nf:]).max() > 0.1 * np.abs(v).max()
+    assert np.abs(with_sweep[nf:]).max() < 1e-12 * np.abs(v).max()
+    np.testing.assert_array_equal(amg.vcycle(A, h, v, sweeps=1, wall_rows_from=A.shape[0]),
+                                  amg.vcycle(A, h, v, sweeps=1))  # no wall rows: the plain cycle
+    b = A @ np.random.default_rng(5).random(A.shape[0])
+    x, its, res = amg.bicgstab_amg(A, b, np.zeros_like(b), h, 1e-10, 200, 1, wall_rows_from=nf)
+    assert res <= 1e-10 and np.linalg.norm(b - A @ x) / np.linalg.norm(b) == pytest.approx(res, rel=1e-6)
+
+
 @pytest.mark.parametrize("sweeps", [1, 2])
 def test_compiled_bicgstab_reaches_the_tolerance(sweeps):
     A = _poisson(64)
@@ -249,3 +289,28 @@ def test_fixed_rows_become_dirichlet_rows_and_the_jacobi_estimate_reads_the_orig
         assert row[0, i] == 4.0 and abs(row).sum() == 4.0 and b2[i] == 0.0
     p = np.arange(A.shape[0], dtype=float)  # the exact solution of the original system
     np.testing.assert_allclose(unconstrained_pressure(kept_A, kept_b, rows, p), p[rows], rtol=1e-12)
+
+
+def test_the_step_tells_the_solver_where_the_wall_rows_start():
+    """The PPE's unknowns are the fluid particles, then the wall particles: the step passes the first wall
+    row to the linear solver, whose V-cycle sweeps the rows from there once more."""
+    from isph.setup.cases import load_case
+    from isph.setup.initial_state import build_particles
+    from isph.solver.stepping import Model, StageTimer, step
+    from isph.sph.particles import Kind
+
+    case = load_case("dam_break", ["resolution.dx=0.025"])
+    ps = build_particles(case)
+    model = Model.from_case(case)
+    seen = []
+    solve = model.pressure.linear.solve
+
+    def spy(A, b, x0, wall_rows_from=None):
+        seen.append((A.shape[0], wall_rows_from))
+        return solve(A, b, x0, wall_rows_from)
+
+    model.pressure.linear.solve = spy
+    step(ps, model, case.time.dt, StageTimer())
+    assert seen and all(w == ps.n_fluid for _, w in seen)
+    n_unknowns = seen[0][0]
+    assert np.all(ps.kind[:ps.n_fluid] == Kind.FLUID) and np.all(ps.kind[ps.n_fluid:n_unknowns] == Kind.WALL)

@@ -14,7 +14,9 @@ preconditioned BiCGStab - V-cycles included - runs in one compiled call:
   row blocks, Jacobi across block boundaries, as hypre's hybrid smoother), so the blocks
   run on separate threads; the block count does not depend on the number of threads, so a
   run gives the same bits on 1 or 2 threads;
-* matrix-vector products row-parallel, dot products in fixed blocks (deterministic sums).
+* matrix-vector products row-parallel, dot products in fixed blocks (deterministic sums);
+* the cycle ends with one serial sweep over the wall particles' rows (:func:`_wall_sweep`): a kept
+  hierarchy then needs as many iterations as a fresh one where the fluid moves along a wall.
 
 The fine level always uses the current matrix (smoothing and residuals), even when the
 coarse levels come from a hierarchy built a few steps earlier: kept hierarchies then lose
@@ -405,11 +407,13 @@ def _smooth(ptr, idx, val, p0, z0, dinv, n, x, b, o, blocks, b0, nb, xold, sweep
 @numba.njit(cache=True)
 def _vcycle(f_ptr, f_idx, f_val, rhs, out, n_levels, sizes, vs, a_ptr, a_idx, a_val, a_ps, a_zs,
             p_ptr, p_idx, p_val, p_ps, p_zs, r_ptr, r_idx, r_val, r_ps, r_zs, blocks, bs, lu, piv,
-            dinv, lower_first, sweeps, xw, bw, rw, xold):
+            dinv, lower_first, sweeps, xw, bw, rw, xold, tail_lo):
     """out = M^-1 rhs by one V-cycle from a zero initial guess (pyamg's cycle, symmetric
     Gauss-Seidel pre- and post-smoothing with ``sweeps`` sweeps each); ``dinv`` holds every level's
     inverse diagonal at the levels' vector offsets, ``lower_first`` whether each level's rows store
-    their lower entries first (its pre-smoothing from 0 then reads only those)."""
+    their lower entries first (its pre-smoothing from 0 then reads only those). Rows ``tail_lo`` and
+    after (the wall particles') get one more forward Gauss-Seidel sweep at the very end
+    (:func:`_wall_sweep`)."""
     n0 = sizes[0]
     for i in range(n0):
         bw[i] = rhs[i]
@@ -438,8 +442,23 @@ def _vcycle(f_ptr, f_idx, f_val, rhs, out, n_levels, sizes, vs, a_ptr, a_idx, a_
         nb = bs[lvl + 1] - bs[lvl] - 1
         _smooth(ptr, idx, val, p0, z0, dinv, sizes[lvl], xw, bw, o, blocks, bs[lvl], nb, xold, sweeps, True,
                 False)
+    _wall_sweep(f_ptr, f_idx, f_val, dinv, xw, bw, tail_lo, n0)
     for i in range(n0):
         out[i] = xw[i]
+
+
+@numba.njit(cache=True)
+def _wall_sweep(ptr, idx, val, dinv, x, b, lo, n):
+    """A forward Gauss-Seidel sweep over the fine level's rows lo..n-1 (serial: the same bits on any
+    thread count). The wall particles' rows come after the fluid's; their pressure is an average of
+    the adjacent fluid's (or its Neumann condition), whose weights change as the fluid moves past the
+    wall. The backward post-smoothing updates those rows first, before the fluid values they read,
+    and a kept hierarchy's interpolation holds the weights of its build: the cycle then leaves the
+    walls behind the fluid, and a kept hierarchy's residual sits on the walls (91% of it on 0.5% of
+    the rows at 1e5 particles after 15 steps). One sweep over them makes them consistent again:
+    7 -> 5 iterations there, as many as a fresh hierarchy (docs/performance.md)."""
+    if lo < n:
+        _gs_block(ptr, idx, val, 0, 0, dinv, x, b, 0, lo, n, x, False, False)
 
 
 @numba.njit(cache=True)
@@ -496,7 +515,7 @@ def _update_x(x, alpha, phat, omega, shat):
 @numba.njit(cache=True)
 def _bicgstab(f_ptr, f_idx, f_val, b, x, rtol, maxiter, n_levels, sizes, vs, a_ptr, a_idx, a_val, a_ps,
               a_zs, p_ptr, p_idx, p_val, p_ps, p_zs, r_ptr, r_idx, r_val, r_ps, r_zs, blocks, bs, lu, piv,
-              coarse_dinv, coarse_lower_first, sweeps):
+              coarse_dinv, coarse_lower_first, sweeps, tail_lo):
     """Right-preconditioned BiCGStab (van der Vorst 1992) with one V-cycle per preconditioner
     application. x (the initial guess) is overwritten. Returns (iterations, relative residual);
     the residual is recomputed from x at the end."""
@@ -527,7 +546,7 @@ def _bicgstab(f_ptr, f_idx, f_val, b, x, rtol, maxiter, n_levels, sizes, vs, a_p
         _direction(p, r, v, it, rho, rho_old, alpha, omega)
         _vcycle(f_ptr, f_idx, f_val, p, phat, n_levels, sizes, vs, a_ptr, a_idx, a_val, a_ps, a_zs, p_ptr,
                 p_idx, p_val, p_ps, p_zs, r_ptr, r_idx, r_val, r_ps, r_zs, blocks, bs, lu, piv, dinv, lower_first,
-                sweeps, xw, bw, rw, xold)
+                sweeps, xw, bw, rw, xold, tail_lo)
         _spmv_sub(f_ptr, f_idx, f_val, 0, 0, n, phat, 0, v, 0, 0.0)
         rv = _dot(rhat, v)
         if rv == 0.0 or not np.isfinite(rv):
@@ -542,7 +561,7 @@ def _bicgstab(f_ptr, f_idx, f_val, b, x, rtol, maxiter, n_levels, sizes, vs, a_p
             break
         _vcycle(f_ptr, f_idx, f_val, s, shat, n_levels, sizes, vs, a_ptr, a_idx, a_val, a_ps, a_zs, p_ptr,
                 p_idx, p_val, p_ps, p_zs, r_ptr, r_idx, r_val, r_ps, r_zs, blocks, bs, lu, piv, dinv, lower_first,
-                sweeps, xw, bw, rw, xold)
+                sweeps, xw, bw, rw, xold, tail_lo)
         _spmv_sub(f_ptr, f_idx, f_val, 0, 0, n, shat, 0, t, 0, 0.0)
         tt = _dot(t, t)
         omega = _dot(t, s) / tt if tt > 0.0 else 0.0
@@ -557,9 +576,10 @@ def _bicgstab(f_ptr, f_idx, f_val, b, x, rtol, maxiter, n_levels, sizes, vs, a_p
 
 
 def bicgstab_amg(A: sp.csr_matrix, b: np.ndarray, x0: np.ndarray, hierarchy: Hierarchy, rtol: float,
-                 maxiter: int, sweeps: int = 2) -> tuple[np.ndarray, int, float]:
+                 maxiter: int, sweeps: int = 2, wall_rows_from: int | None = None) -> tuple[np.ndarray, int, float]:
     """Solve A x = b by BiCGStab preconditioned with one V-cycle of ``hierarchy`` (its coarse levels;
-    the fine level is A itself). Returns (x, iterations, relative residual ||b - A x|| / ||b||)."""
+    the fine level is A itself), its rows from ``wall_rows_from`` on swept once more at the end of each
+    cycle (:func:`_wall_sweep`; None: no rows). Returns (x, iterations, relative residual ||b - A x|| / ||b||)."""
     if hierarchy.sizes[0] != A.shape[0]:
         raise ValueError(f"hierarchy of {hierarchy.sizes[0]} unknowns for a matrix of {A.shape[0]}")
     x = np.array(x0, dtype=np.float64, copy=True)
@@ -567,11 +587,17 @@ def bicgstab_amg(A: sp.csr_matrix, b: np.ndarray, x0: np.ndarray, hierarchy: Hie
     its, res = _bicgstab(A.indptr.astype(np.int64, copy=False), A.indices.astype(np.int32, copy=False), A.data,
                          np.ascontiguousarray(b, float),
                          x, float(rtol), int(maxiter), h.n_levels, h.sizes, h.vec_start, *h.a, *h.p, *h.r,
-                         h.blocks, h.block_start, h.lu, h.piv, h.dinv, h.lower_first, int(sweeps))
+                         h.blocks, h.block_start, h.lu, h.piv, h.dinv, h.lower_first, int(sweeps),
+                         _tail(wall_rows_from, A.shape[0]))
     return x, int(its), float(res)
 
 
-def vcycle(A: sp.csr_matrix, hierarchy: Hierarchy, rhs: np.ndarray, sweeps: int = 2) -> np.ndarray:
+def _tail(wall_rows_from: int | None, n: int) -> int:
+    return n if wall_rows_from is None else min(max(int(wall_rows_from), 0), n)
+
+
+def vcycle(A: sp.csr_matrix, hierarchy: Hierarchy, rhs: np.ndarray, sweeps: int = 2,
+           wall_rows_from: int | None = None) -> np.ndarray:
     """One V-cycle from a zero guess (for tests and benchmarks)."""
     h = hierarchy
     out = np.empty(A.shape[0])
@@ -579,5 +605,6 @@ def vcycle(A: sp.csr_matrix, hierarchy: Hierarchy, rhs: np.ndarray, sweeps: int 
     xw, bw, rw, xold, dinv, lower_first = _cycle_workspace(f_ptr, f_idx, A.data, A.shape[0], h.vec_start[h.n_levels],
                                                            h.dinv, h.lower_first)
     _vcycle(f_ptr, f_idx, A.data, np.ascontiguousarray(rhs, float), out, h.n_levels, h.sizes, h.vec_start, *h.a,
-            *h.p, *h.r, h.blocks, h.block_start, h.lu, h.piv, dinv, lower_first, int(sweeps), xw, bw, rw, xold)
+            *h.p, *h.r, h.blocks, h.block_start, h.lu, h.piv, dinv, lower_first, int(sweeps), xw, bw, rw, xold,
+            _tail(wall_rows_from, A.shape[0]))
     return out

@@ -126,7 +126,10 @@ class LinearSolver:
     def restore(self, state: dict | None) -> None:
         pass
 
-    def solve(self, A: sp.csr_matrix, b: np.ndarray, x0: np.ndarray) -> tuple[np.ndarray, LinearSolveStats]:
+    def solve(self, A: sp.csr_matrix, b: np.ndarray, x0: np.ndarray,
+              wall_rows_from: int | None = None) -> tuple[np.ndarray, LinearSolveStats]:
+        """Solve A x = b from x0. ``wall_rows_from``: the first row of the wall particles (they follow the
+        fluid's), which the compiled V-cycle sweeps once more at its end; the other solvers ignore it."""
         raise NotImplementedError
 
 
@@ -146,13 +149,13 @@ class _AMGSolver(LinearSolver):
     def restore(self, state):
         self.kept.restore(state)
 
-    def solve(self, A, b, x0):
+    def solve(self, A, b, x0, wall_rows_from=None):
         bnorm = float(np.linalg.norm(b))
         for attempt in (False, True):
             t0 = time.perf_counter()
             h, fresh = self.kept.get(A, fresh=attempt)
             t1 = time.perf_counter()
-            x, its, res = self._iterate(A, b, x0, h, bnorm)
+            x, its, res = self._iterate(A, b, x0, h, bnorm, wall_rows_from)
             t2 = time.perf_counter()
             ok = np.isfinite(res) and res <= 10.0 * self.rtol
             if ok or fresh:
@@ -164,7 +167,7 @@ class _AMGSolver(LinearSolver):
     def _build(self, A):
         raise NotImplementedError
 
-    def _iterate(self, A, b, x0, h, bnorm):
+    def _iterate(self, A, b, x0, h, bnorm, wall_rows_from):
         raise NotImplementedError
 
 
@@ -182,8 +185,8 @@ class CompiledAMGSolver(_AMGSolver):
     def _build(self, A):
         return amg.Hierarchy.from_matrix(A, self.kept.method)
 
-    def _iterate(self, A, b, x0, h, bnorm):
-        return amg.bicgstab_amg(A, b, x0, h, self.rtol, self.max_iterations, self.sweeps)
+    def _iterate(self, A, b, x0, h, bnorm, wall_rows_from):
+        return amg.bicgstab_amg(A, b, x0, h, self.rtol, self.max_iterations, self.sweeps, wall_rows_from)
 
 
 class ScipyAMGSolver(_AMGSolver):
@@ -199,7 +202,7 @@ class ScipyAMGSolver(_AMGSolver):
     def _build(self, A):
         return amg.build_pyamg(A, self.kept.method)
 
-    def _iterate(self, A, b, x0, h, bnorm):
+    def _iterate(self, A, b, x0, h, bnorm, wall_rows_from):
         return self.krylov.run(A, b, x0, h.aspreconditioner(cycle="V"), self.rtol, self.max_iterations, bnorm)
 
 
@@ -212,7 +215,7 @@ class ScipyPlainSolver(LinearSolver):
         super().__init__(rtol, max_iterations)
         self.krylov = KRYLOV_METHODS.get(krylov)
 
-    def solve(self, A, b, x0):
+    def solve(self, A, b, x0, wall_rows_from=None):
         t0 = time.perf_counter()
         x, its, res = self.krylov.run(A, b, x0, None, self.rtol, self.max_iterations, float(np.linalg.norm(b)))
         return x, LinearSolveStats(its, res, 0.0, time.perf_counter() - t0, False)
@@ -223,7 +226,7 @@ class DirectSolver(LinearSolver):
 
     name = "direct"
 
-    def solve(self, A, b, x0):
+    def solve(self, A, b, x0, wall_rows_from=None):
         t0 = time.perf_counter()
         x = spla.spsolve(A.tocsc(), b)
         t1 = time.perf_counter()

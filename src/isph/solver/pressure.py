@@ -268,13 +268,14 @@ class PressureSolver:
         return A, rhs, degenerate
 
     def solve(self, A: sp.csr_matrix, b: np.ndarray, x0: np.ndarray, n_dirichlet: int,
-              n_degenerate: int) -> tuple[np.ndarray, SolveReport]:
-        """Solve A p = b to the relative tolerance; raise PressureSolveError if it is not reached."""
+              n_degenerate: int, wall_rows_from: int | None = None) -> tuple[np.ndarray, SolveReport]:
+        """Solve A p = b to the relative tolerance; raise PressureSolveError if it is not reached.
+        ``wall_rows_from``: the first unknown of the wall particles (for the linear solver)."""
         bnorm = float(np.linalg.norm(b))
         n = A.shape[0]
         if bnorm == 0.0:
             return np.zeros(n), SolveReport(0, 0.0, n, n_dirichlet, n_degenerate, 0.0, 0.0)
-        x, st = self.linear.solve(A, b, x0)
+        x, st = self.linear.solve(A, b, x0, wall_rows_from)
         report = SolveReport(st.iterations, st.residual, n, n_dirichlet, n_degenerate, st.setup_seconds,
                              st.solve_seconds)
         if not np.isfinite(st.residual) or st.residual > 10.0 * self.rtol:

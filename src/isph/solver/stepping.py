@@ -205,7 +205,7 @@ def _pressure(ps: ParticleSet, model: Model, pr: _Projection, dt_p: float, timer
     n_degenerate = int(np.count_nonzero(degenerate))
 
     def solve(A, b, x0):
-        return model.pressure.solve(A, b, x0, n_fixed + int(np.count_nonzero(released)), n_degenerate)
+        return model.pressure.solve(A, b, x0, n_fixed + int(np.count_nonzero(released)), n_degenerate, nf)
 
     with timer("ppe_solve"):
         model.pressure.new_step()
