@@ -454,7 +454,7 @@ def _wall_sweep(ptr, idx, val, dinv, x, b, lo, n):
     the adjacent fluid's (or its Neumann condition), whose weights change as the fluid moves past the
     wall. The backward post-smoothing updates those rows first, before the fluid values they read,
     and a kept hierarchy's interpolation holds the weights of its build: the cycle then leaves the
-    walls behind the fluid, and a kept hierarchy's residual sits on the walls (91% of it on 0.5% of
+    walls behind the fluid, and a kept hierarchy's residual sits on the walls (92% of its square on 0.56% of
     the rows at 1e5 particles after 15 steps). One sweep over them makes them consistent again:
     7 -> 5 iterations there, as many as a fresh hierarchy (docs/performance.md)."""
     if lo < n:
