@@ -36,12 +36,18 @@ def ppe_matrix(n_target: int, steps: int = 5) -> sp.csr_matrix:
     return amg.without_fixed_couplings(A)
 
 
+def _same(a, b) -> bool:
+    a, b = sp.csr_matrix(a), sp.csr_matrix(b)
+    return all(np.array_equal(getattr(a, k), getattr(b, k)) for k in ("indptr", "indices", "data"))
+
+
 def main(sizes: list[int], repeats: int = 9) -> None:
     for n in sizes:
         A = ppe_matrix(n)
         ours, theirs = amg.build_pyamg(A, "ruge_stuben"), pyamg.ruge_stuben_solver(A, max_coarse=300)
-        same = all(np.array_equal(sp.csr_matrix(a.A).data, sp.csr_matrix(b.A).data) for a, b in
-                   zip(ours.levels, theirs.levels)) and len(ours.levels) == len(theirs.levels)
+        same = len(ours.levels) == len(theirs.levels) and all(
+            _same(getattr(a, k), getattr(b, k)) for a, b in zip(ours.levels, theirs.levels) for k in ("A", "P", "R")
+            if hasattr(b, k))
         t = {"pyamg": [], "compiled": []}
         for k in range(repeats):
             for name in (("pyamg", "compiled") if k % 2 == 0 else ("compiled", "pyamg")):
@@ -53,7 +59,7 @@ def main(sizes: list[int], repeats: int = 9) -> None:
                 t[name].append(time.perf_counter() - t0)
         p, c = np.array(t["pyamg"]), np.array(t["compiled"])
         print(f"{A.shape[0]:8d} unknowns: pyamg {np.median(p) * 1e3:7.1f} ms, compiled {np.median(c) * 1e3:7.1f} ms "
-              f"(medians of {repeats}; paired ratio {np.median(c / p):.2f}); same coarse matrices: {same}")
+              f"(medians of {repeats}; paired ratio {np.median(c / p):.2f}); same A, P, R on every level: {same}")
 
 
 if __name__ == "__main__":
