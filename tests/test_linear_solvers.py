@@ -58,18 +58,47 @@ def _fluid_and_walls(n: int, seed: int):
     return A, nf
 
 
-def test_the_wall_sweep_leaves_the_wall_rows_of_a_kept_hierarchys_cycle_satisfied():
-    """The backward post-smoothing updates the wall rows (the last ones) before the fluid values they average,
-    and a hierarchy built before the fluid moved interpolates the old weights: without the final sweep over
-    the wall rows their residual after a cycle is of the order of the input; with it, round-off."""
+def test_the_wall_sweep_covers_the_wall_rows_and_the_fluid_rows_coupled_to_them():
+    A, nf = _fluid_and_walls(40, 2)
+    ptr, idx, n = A.indptr.astype(np.int64), A.indices.astype(np.int32), A.shape[0]
+    # the bottom fluid row (k = 0..39, coupled to wall k) and the 40 walls, ascending
+    np.testing.assert_array_equal(amg._near_wall_rows(ptr, idx, nf, n, True),
+                                  np.concatenate([np.arange(40), np.arange(nf, nf + 40)]))
+    np.testing.assert_array_equal(amg._near_wall_rows(ptr, idx, nf, n, False), np.arange(nf, nf + 40))  # `walls`
+    assert amg._near_wall_rows(ptr, idx, n, n, True).size == 0
+
+
+def test_the_walls_form_of_the_sweep_is_the_forward_sweep_over_the_wall_rows():
+    """``solver.ppe.wall_sweep = "walls"``: the cycle of before, a forward Gauss-Seidel sweep over the wall rows."""
     old, nf = _fluid_and_walls(40, 1)
     A, _ = _fluid_and_walls(40, 2)
     h = amg.Hierarchy.from_matrix(old, "ruge_stuben")
     v = np.random.default_rng(4).random(A.shape[0])
+    plain = amg.vcycle(A, h, v, sweeps=1)
+    walls = amg.vcycle(A, h, v, sweeps=1, wall_rows_from=nf, beside_walls=False)
+    expected = plain.copy()
+    d = A.diagonal()
+    for i in range(nf, A.shape[0]):
+        lo, hi = A.indptr[i], A.indptr[i + 1]
+        expected[i] += (v[i] - A.data[lo:hi] @ expected[A.indices[lo:hi]]) / d[i]
+    np.testing.assert_allclose(walls, expected, rtol=1e-13, atol=1e-13 * np.abs(expected).max())
+    assert not np.allclose(walls, amg.vcycle(A, h, v, sweeps=1, wall_rows_from=nf))  # beside_walls differs
+
+
+def test_the_wall_sweep_cuts_the_residual_a_kept_hierarchys_cycle_leaves_beside_the_walls():
+    """A hierarchy built before the fluid moved interpolates the walls' old weights, and the backward
+    post-smoothing updates the wall rows (the last ones) before the fluid values they average: after a
+    cycle the residual on the walls and the fluid beside them is of the order of the input. The final
+    sweep over those rows cuts it four-fold here (0.25 of it measured)."""
+    old, nf = _fluid_and_walls(40, 1)
+    A, _ = _fluid_and_walls(40, 2)
+    h = amg.Hierarchy.from_matrix(old, "ruge_stuben")
+    near = np.concatenate([np.arange(40), np.arange(nf, A.shape[0])])
+    v = np.random.default_rng(4).random(A.shape[0])
     without = v - A @ amg.vcycle(A, h, v, sweeps=1)
     with_sweep = v - A @ amg.vcycle(A, h, v, sweeps=1, wall_rows_from=nf)
     assert np.abs(without[nf:]).max() > 0.1 * np.abs(v).max()
-    assert np.abs(with_sweep[nf:]).max() < 1e-12 * np.abs(v).max()
+    assert np.linalg.norm(with_sweep[near]) < 0.35 * np.linalg.norm(without[near])
     np.testing.assert_array_equal(amg.vcycle(A, h, v, sweeps=1, wall_rows_from=A.shape[0]),
                                   amg.vcycle(A, h, v, sweeps=1))  # no wall rows: the plain cycle
     b = A @ np.random.default_rng(5).random(A.shape[0])

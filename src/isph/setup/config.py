@@ -108,6 +108,11 @@ class PPE:
     smoothing_sweeps: int = _f(1, "int", "", "Gauss-Seidel sweeps before and after the coarse correction on each "
                                "level (compiled backend; 1 = forward before, backward after; 2 = symmetric, as "
                                "pyamg)", lo=1, hi=4)
+    wall_sweep: str = _f("beside_walls", "str", "", "the sweep that ends each V-cycle (compiled backend): "
+                         "beside_walls = Gauss-Seidel over the wall particles and the fluid coupled to them (fewer "
+                         "iterations where a thin surge runs along a wall); walls = over the wall particles alone "
+                         "(cheaper in a long shallow flume, where the fluid beside the bed is a large share)",
+                         choices=FAMILIES["solver.ppe.wall_sweep"])
     amg_reuse: int = _f(50, "int", "steps", "keep the AMG hierarchy for up to this many steps (rebuilt sooner once "
                         "its solves needed 8 iterations more than its first one, summed, or one needed more than "
                         "1.5 times its first count + 2); 0 = rebuild every step", lo=0, hi=1000)

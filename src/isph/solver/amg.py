@@ -15,8 +15,9 @@ preconditioned BiCGStab - V-cycles included - runs in one compiled call:
   run on separate threads; the block count does not depend on the number of threads, so a
   run gives the same bits on 1 or 2 threads;
 * matrix-vector products row-parallel, dot products in fixed blocks (deterministic sums);
-* the cycle ends with one serial sweep over the wall particles' rows (:func:`_wall_sweep`): a kept
-  hierarchy then needs as many iterations as a fresh one where the fluid moves along a wall.
+* the cycle ends with one more serial sweep over the wall particles' rows and the fluid rows coupled
+  to them (:func:`_wall_sweep`): where a surge runs along a wall, a kept hierarchy then needs no more
+  iterations than a fresh one, and both fewer.
 
 The fine level always uses the current matrix (smoothing and residuals), even when the
 coarse levels come from a hierarchy built a few steps earlier: kept hierarchies then lose
@@ -68,6 +69,12 @@ def _smoothed_aggregation(A: sp.csr_matrix, max_coarse: int):
 AMG_METHODS = Registry("AMG method", "solver.ppe.amg")
 AMG_METHODS.add("ruge_stuben", _ruge_stuben)
 AMG_METHODS.add("smoothed_aggregation", _smoothed_aggregation)
+
+#: ``solver.ppe.wall_sweep``: name -> whether the sweep that ends each V-cycle (:func:`_wall_sweep`) covers the
+#: fluid rows coupled to the walls as well as the walls' (``walls``: the walls alone, the former cycle)
+WALL_SWEEPS = Registry("final wall sweep", "solver.ppe.wall_sweep")
+WALL_SWEEPS.add("beside_walls", True)
+WALL_SWEEPS.add("walls", False)
 
 
 def build_pyamg(A: sp.csr_matrix, method: str, max_coarse: int = 300):
@@ -407,13 +414,13 @@ def _smooth(ptr, idx, val, p0, z0, dinv, n, x, b, o, blocks, b0, nb, xold, sweep
 @numba.njit(cache=True)
 def _vcycle(f_ptr, f_idx, f_val, rhs, out, n_levels, sizes, vs, a_ptr, a_idx, a_val, a_ps, a_zs,
             p_ptr, p_idx, p_val, p_ps, p_zs, r_ptr, r_idx, r_val, r_ps, r_zs, blocks, bs, lu, piv,
-            dinv, lower_first, sweeps, xw, bw, rw, xold, tail_lo):
+            dinv, lower_first, sweeps, xw, bw, rw, xold, wall_rows, n_beside):
     """out = M^-1 rhs by one V-cycle from a zero initial guess (pyamg's cycle, symmetric
     Gauss-Seidel pre- and post-smoothing with ``sweeps`` sweeps each); ``dinv`` holds every level's
     inverse diagonal at the levels' vector offsets, ``lower_first`` whether each level's rows store
-    their lower entries first (its pre-smoothing from 0 then reads only those). Rows ``tail_lo`` and
-    after (the wall particles') get one more forward Gauss-Seidel sweep at the very end
-    (:func:`_wall_sweep`)."""
+    their lower entries first (its pre-smoothing from 0 then reads only those). The fine level's
+    ``wall_rows`` (the first ``n_beside`` of them the fluid's beside the walls, then the wall particles') get
+    one more Gauss-Seidel sweep at the very end (:func:`_wall_sweep`)."""
     n0 = sizes[0]
     for i in range(n0):
         bw[i] = rhs[i]
@@ -442,23 +449,64 @@ def _vcycle(f_ptr, f_idx, f_val, rhs, out, n_levels, sizes, vs, a_ptr, a_idx, a_
         nb = bs[lvl + 1] - bs[lvl] - 1
         _smooth(ptr, idx, val, p0, z0, dinv, sizes[lvl], xw, bw, o, blocks, bs[lvl], nb, xold, sweeps, True,
                 False)
-    _wall_sweep(f_ptr, f_idx, f_val, dinv, xw, bw, tail_lo, n0)
+    _wall_sweep(f_ptr, f_idx, f_val, dinv, xw, bw, wall_rows, n_beside)
     for i in range(n0):
         out[i] = xw[i]
 
 
 @numba.njit(cache=True)
-def _wall_sweep(ptr, idx, val, dinv, x, b, lo, n):
-    """A forward Gauss-Seidel sweep over the fine level's rows lo..n-1 (serial: the same bits on any
-    thread count). The wall particles' rows come after the fluid's; their pressure is an average of
-    the adjacent fluid's (or its Neumann condition), whose weights change as the fluid moves past the
-    wall. The backward post-smoothing updates those rows first, before the fluid values they read,
-    and a kept hierarchy's interpolation holds the weights of its build: the cycle then leaves the
-    walls behind the fluid, and a kept hierarchy's residual sits on the walls (92% of its square on 0.56% of
-    the rows at 1e5 particles after 15 steps). One sweep over them makes them consistent again:
-    7 -> 5 iterations there, as many as a fresh hierarchy (docs/performance.md)."""
-    if lo < n:
-        _gs_block(ptr, idx, val, 0, 0, dinv, x, b, 0, lo, n, x, False, False)
+def _near_wall_rows(ptr, idx, lo, n, beside):
+    """The rows the cycle sweeps once more at its end (:func:`_wall_sweep`), ascending: the fine level's
+    rows lo..n-1 (the wall particles') and, with ``beside``, the rows before them that hold a column >= lo
+    (the fluid beside the walls)."""
+    near = np.zeros(n, dtype=np.bool_)
+    count = 0
+    for i in range(n):
+        hit = i >= lo
+        if beside and not hit:
+            for k in range(ptr[U(i)], ptr[U(i + 1)]):
+                if idx[U(k)] >= lo:
+                    hit = True
+                    break
+        near[i] = hit
+        count += hit
+    rows = np.empty(count, dtype=np.int64)
+    c = 0
+    for i in range(n):
+        if near[i]:
+            rows[c] = i
+            c += 1
+    return rows
+
+
+@numba.njit(cache=True)
+def _gs_rows(ptr, idx, val, dinv, x, b, rows, m, backward):
+    """A Gauss-Seidel sweep of the fine level over the first ``m`` listed rows, in their order or reversed."""
+    for s in range(m):
+        i = rows[m - 1 - s] if backward else rows[s]
+        acc = b[U(i)]
+        for k in range(ptr[U(i)], ptr[U(i + 1)]):
+            acc -= val[U(k)] * x[U(idx[U(k)])]
+        d = dinv[U(i)]
+        if d != 0.0:
+            x[U(i)] += acc * d
+
+
+@numba.njit(cache=True)
+def _wall_sweep(ptr, idx, val, dinv, x, b, rows, n_beside):
+    """Gauss-Seidel over ``rows`` (:func:`_near_wall_rows`: the ``n_beside`` fluid rows coupled to a wall, then
+    the wall particles' rows), forward, then backward over the fluid ones again; serial, so the same bits on any
+    thread count. A wall particle's pressure is an average of the adjacent fluid's (or its Neumann condition),
+    with weights that change as the fluid moves past the wall, and a kept hierarchy's interpolation holds the
+    weights of its build; the fluid beside the wall, along a bed where a thin surge runs, carries an error smooth
+    along the wall that the coarse levels correct badly even when fresh. After four cycles 84% of the squared
+    residual of a 10-step-old hierarchy (70% of a fresh one's) sat on 80 bottom-row fluid particles at the toe of
+    the surge, 3e5 particles. The sweep over ~2% of the unknowns there: 6.5 -> 4.5 BiCGStab iterations (kept),
+    5 -> 4.5 (fresh), as a symmetric sweep over all of them does; a sweep over the wall rows alone (this
+    function's first form), even an exact solve of them, gains half an iteration at most (docs/performance.md)."""
+    if rows.shape[0] > 0:
+        _gs_rows(ptr, idx, val, dinv, x, b, rows, rows.shape[0], False)
+        _gs_rows(ptr, idx, val, dinv, x, b, rows, n_beside, True)
 
 
 @numba.njit(cache=True)
@@ -482,14 +530,18 @@ def _axpby(y, a, x, b, z):
 
 
 @numba.njit(cache=True)
-def _cycle_workspace(f_ptr, f_idx, f_val, n, total, coarse_dinv, coarse_lower_first):
+def _cycle_workspace(f_ptr, f_idx, f_val, n, total, coarse_dinv, coarse_lower_first, wall_lo, beside):
     """The V-cycle's work vectors over all levels (x, b, r, the previous x of the hybrid sweeps), the
     inverse diagonals of every level and whether each level stores its lower entries first (the fine
-    level's from the current matrix)."""
+    level's from the current matrix), and the rows of the final sweep with the number of fluid rows among
+    them (:func:`_near_wall_rows`; the wall particles' rows start at ``wall_lo``; ``beside``: with the fluid's)."""
     dinv = coarse_dinv.copy()
     lower_first = coarse_lower_first.copy()
     lower_first[0] = _inverse_diagonal(f_ptr, f_idx, f_val, 0, 0, n, dinv, 0)
-    return np.zeros(total), np.zeros(total), np.zeros(total), np.zeros(total), dinv, lower_first
+    wall_rows = _near_wall_rows(f_ptr, f_idx, wall_lo, n, beside)
+    n_beside = np.searchsorted(wall_rows, wall_lo)
+    return (np.zeros(total), np.zeros(total), np.zeros(total), np.zeros(total), dinv, lower_first, wall_rows,
+            n_beside)
 
 
 @numba.njit(cache=True)
@@ -515,13 +567,13 @@ def _update_x(x, alpha, phat, omega, shat):
 @numba.njit(cache=True)
 def _bicgstab(f_ptr, f_idx, f_val, b, x, rtol, maxiter, n_levels, sizes, vs, a_ptr, a_idx, a_val, a_ps,
               a_zs, p_ptr, p_idx, p_val, p_ps, p_zs, r_ptr, r_idx, r_val, r_ps, r_zs, blocks, bs, lu, piv,
-              coarse_dinv, coarse_lower_first, sweeps, tail_lo):
+              coarse_dinv, coarse_lower_first, sweeps, wall_lo, beside):
     """Right-preconditioned BiCGStab (van der Vorst 1992) with one V-cycle per preconditioner
     application. x (the initial guess) is overwritten. Returns (iterations, relative residual);
-    the residual is recomputed from x at the end."""
+    the residual is recomputed from x at the end. Rows from ``wall_lo`` on: walls (``beside``: see _cycle_workspace)."""
     n = b.shape[0]
-    xw, bw, rw, xold, dinv, lower_first = _cycle_workspace(f_ptr, f_idx, f_val, n, vs[n_levels], coarse_dinv,
-                                                           coarse_lower_first)
+    xw, bw, rw, xold, dinv, lower_first, wall_rows, n_beside = _cycle_workspace(
+        f_ptr, f_idx, f_val, n, vs[n_levels], coarse_dinv, coarse_lower_first, wall_lo, beside)
     r = np.empty(n)
     _residual_sub(f_ptr, f_idx, f_val, 0, 0, n, x, b, r, 0)
     bnorm = np.sqrt(_dot(b, b))
@@ -546,7 +598,7 @@ def _bicgstab(f_ptr, f_idx, f_val, b, x, rtol, maxiter, n_levels, sizes, vs, a_p
         _direction(p, r, v, it, rho, rho_old, alpha, omega)
         _vcycle(f_ptr, f_idx, f_val, p, phat, n_levels, sizes, vs, a_ptr, a_idx, a_val, a_ps, a_zs, p_ptr,
                 p_idx, p_val, p_ps, p_zs, r_ptr, r_idx, r_val, r_ps, r_zs, blocks, bs, lu, piv, dinv, lower_first,
-                sweeps, xw, bw, rw, xold, tail_lo)
+                sweeps, xw, bw, rw, xold, wall_rows, n_beside)
         _spmv_sub(f_ptr, f_idx, f_val, 0, 0, n, phat, 0, v, 0, 0.0)
         rv = _dot(rhat, v)
         if rv == 0.0 or not np.isfinite(rv):
@@ -561,7 +613,7 @@ def _bicgstab(f_ptr, f_idx, f_val, b, x, rtol, maxiter, n_levels, sizes, vs, a_p
             break
         _vcycle(f_ptr, f_idx, f_val, s, shat, n_levels, sizes, vs, a_ptr, a_idx, a_val, a_ps, a_zs, p_ptr,
                 p_idx, p_val, p_ps, p_zs, r_ptr, r_idx, r_val, r_ps, r_zs, blocks, bs, lu, piv, dinv, lower_first,
-                sweeps, xw, bw, rw, xold, tail_lo)
+                sweeps, xw, bw, rw, xold, wall_rows, n_beside)
         _spmv_sub(f_ptr, f_idx, f_val, 0, 0, n, shat, 0, t, 0, 0.0)
         tt = _dot(t, t)
         omega = _dot(t, s) / tt if tt > 0.0 else 0.0
@@ -576,10 +628,12 @@ def _bicgstab(f_ptr, f_idx, f_val, b, x, rtol, maxiter, n_levels, sizes, vs, a_p
 
 
 def bicgstab_amg(A: sp.csr_matrix, b: np.ndarray, x0: np.ndarray, hierarchy: Hierarchy, rtol: float,
-                 maxiter: int, sweeps: int = 2, wall_rows_from: int | None = None) -> tuple[np.ndarray, int, float]:
+                 maxiter: int, sweeps: int = 2, wall_rows_from: int | None = None,
+                 beside_walls: bool = True) -> tuple[np.ndarray, int, float]:
     """Solve A x = b by BiCGStab preconditioned with one V-cycle of ``hierarchy`` (its coarse levels;
-    the fine level is A itself), its rows from ``wall_rows_from`` on swept once more at the end of each
-    cycle (:func:`_wall_sweep`; None: no rows). Returns (x, iterations, relative residual ||b - A x|| / ||b||)."""
+    the fine level is A itself), its rows from ``wall_rows_from`` on (the wall particles') and the rows
+    coupled to them (``beside_walls``; else those rows alone) swept once more at the end of each cycle
+    (:func:`_wall_sweep`; None: no rows). Returns (x, iterations, relative residual ||b - A x|| / ||b||)."""
     if hierarchy.sizes[0] != A.shape[0]:
         raise ValueError(f"hierarchy of {hierarchy.sizes[0]} unknowns for a matrix of {A.shape[0]}")
     x = np.array(x0, dtype=np.float64, copy=True)
@@ -588,7 +642,7 @@ def bicgstab_amg(A: sp.csr_matrix, b: np.ndarray, x0: np.ndarray, hierarchy: Hie
                          np.ascontiguousarray(b, float),
                          x, float(rtol), int(maxiter), h.n_levels, h.sizes, h.vec_start, *h.a, *h.p, *h.r,
                          h.blocks, h.block_start, h.lu, h.piv, h.dinv, h.lower_first, int(sweeps),
-                         _tail(wall_rows_from, A.shape[0]))
+                         _tail(wall_rows_from, A.shape[0]), bool(beside_walls))
     return x, int(its), float(res)
 
 
@@ -597,14 +651,15 @@ def _tail(wall_rows_from: int | None, n: int) -> int:
 
 
 def vcycle(A: sp.csr_matrix, hierarchy: Hierarchy, rhs: np.ndarray, sweeps: int = 2,
-           wall_rows_from: int | None = None) -> np.ndarray:
+           wall_rows_from: int | None = None, beside_walls: bool = True) -> np.ndarray:
     """One V-cycle from a zero guess (for tests and benchmarks)."""
     h = hierarchy
     out = np.empty(A.shape[0])
     f_ptr, f_idx = A.indptr.astype(np.int64, copy=False), A.indices.astype(np.int32, copy=False)
-    xw, bw, rw, xold, dinv, lower_first = _cycle_workspace(f_ptr, f_idx, A.data, A.shape[0], h.vec_start[h.n_levels],
-                                                           h.dinv, h.lower_first)
+    xw, bw, rw, xold, dinv, lower_first, wall_rows, n_beside = _cycle_workspace(
+        f_ptr, f_idx, A.data, A.shape[0], h.vec_start[h.n_levels], h.dinv, h.lower_first,
+        _tail(wall_rows_from, A.shape[0]), bool(beside_walls))
     _vcycle(f_ptr, f_idx, A.data, np.ascontiguousarray(rhs, float), out, h.n_levels, h.sizes, h.vec_start, *h.a,
             *h.p, *h.r, h.blocks, h.block_start, h.lu, h.piv, dinv, lower_first, int(sweeps), xw, bw, rw, xold,
-            _tail(wall_rows_from, A.shape[0]))
+            wall_rows, n_beside)
     return out

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 from ..operators import SCHEMES
 from ..sph.kernels import KERNELS
-from .amg import AMG_METHODS
+from .amg import AMG_METHODS, WALL_SWEEPS
 from .collisions import COLLISIONS, COLLISIONS_SWITCH
 from .free_surface import DETECTORS, SURFACE_PRESSURES
 from .linear_solvers import BACKENDS, LINEAR_SOLVERS, PRECONDITIONERS
@@ -34,6 +34,7 @@ FAMILIES = {
     "solver.ppe.preconditioner": PRECONDITIONERS,
     "solver.ppe.backend": BACKENDS,
     "solver.ppe.amg": AMG_METHODS,
+    "solver.ppe.wall_sweep": WALL_SWEEPS,
     "solver.ppe.density_invariance": DENSITY_INVARIANCE,
     "solver.ppe.divergence": DIVERGENCES,
     "solver.ppe.laplacian": LAPLACIANS,
