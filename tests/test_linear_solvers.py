@@ -60,12 +60,22 @@ def _fluid_and_walls(n: int, seed: int):
 
 def test_the_wall_sweep_covers_the_wall_rows_and_the_fluid_rows_coupled_to_them():
     A, nf = _fluid_and_walls(40, 2)
+    h = amg.Hierarchy.from_matrix(A, "ruge_stuben")
     ptr, idx, n = A.indptr.astype(np.int64), A.indices.astype(np.int32), A.shape[0]
-    # the bottom fluid row (k = 0..39, coupled to wall k) and the 40 walls, ascending
-    np.testing.assert_array_equal(amg._near_wall_rows(ptr, idx, nf, n, True),
-                                  np.concatenate([np.arange(40), np.arange(nf, nf + 40)]))
-    np.testing.assert_array_equal(amg._near_wall_rows(ptr, idx, nf, n, False), np.arange(nf, nf + 40))  # `walls`
-    assert amg._near_wall_rows(ptr, idx, n, n, True).size == 0
+
+    def swept(wall_lo, beside):
+        out = amg._cycle_workspace(ptr, idx, A.data, n, h.vec_start[h.n_levels], h.dinv, h.lower_first, wall_lo,
+                                   beside)
+        return out[6], out[7]
+
+    # the bottom fluid row (k = 0..39, coupled to wall k) and the 40 walls, ascending; 40 of them fluid
+    rows, n_beside = swept(nf, True)
+    np.testing.assert_array_equal(rows, np.concatenate([np.arange(40), np.arange(nf, nf + 40)]))
+    assert n_beside == 40
+    rows, n_beside = swept(nf, False)  # `walls`
+    np.testing.assert_array_equal(rows, np.arange(nf, nf + 40))
+    assert n_beside == 0
+    assert swept(n, True)[0].size == 0
 
 
 def test_the_walls_form_of_the_sweep_is_the_forward_sweep_over_the_wall_rows():
@@ -140,7 +150,7 @@ def _full_and_from_zero_sweeps(A, b):
     n = A.shape[0]
     ptr, idx = A.indptr.astype(np.int64), A.indices.astype(np.int32)
     dinv = np.zeros(n)
-    lower_first = amg._inverse_diagonal(ptr, idx, A.data, 0, 0, n, dinv, 0)
+    lower_first = amg._inverse_diagonal(ptr, idx, A.data, 0, 0, n, dinv, 0, -1, np.zeros(0, dtype=bool))
     blocks = amg._blocks(n)
     out = []
     for from_zero in (False, True):

@@ -205,9 +205,10 @@ class Hierarchy:
         a = _flatten(coarse_mats)
         dinv = np.zeros(int(vec_start[-1]))
         lower_first = np.zeros(len(levels), dtype=np.bool_)
+        no_rows = np.zeros(0, dtype=np.bool_)
         for lvl in range(1, len(levels)):
             lower_first[lvl] = _inverse_diagonal(a[0], a[1], a[2], a[3][lvl - 1], a[4][lvl - 1], sizes[lvl], dinv,
-                                                 vec_start[lvl])
+                                                 vec_start[lvl], -1, no_rows)
         return cls(len(levels), sizes, vec_start, a, _flatten(P), _flatten(R),
                    np.concatenate(blocks), block_start, lu, piv, method, dinv, lower_first)
 
@@ -271,23 +272,30 @@ def _residual_sub(ptr, idx, val, p0, z0, n, x, b, r, o):
 
 
 @numba.njit(cache=True)
-def _inverse_diagonal(ptr, idx, val, p0, z0, n, dinv, o):
+def _inverse_diagonal(ptr, idx, val, p0, z0, n, dinv, o, wall_lo, beside):
     """dinv[o+i] = 1 / a_ii of the CSR matrix at (p0, z0) (duplicate diagonal entries summed; 0 where
     the diagonal is 0: such a row is left alone by the smoother). Returns whether every row stores its
-    entries left of the diagonal (j < i) before all others (what :func:`_gs_block_from_zero` needs)."""
+    entries left of the diagonal (j < i) before all others (what :func:`_gs_block_from_zero` needs).
+    With ``wall_lo`` >= 0 (the fine level; -1 and an empty ``beside`` for a coarse one), the same pass
+    marks ``beside[i]`` for the rows that hold a column >= wall_lo (the fluid rows coupled to a wall
+    particle: :func:`_near_wall_rows`)."""
     lower_first = True
     for i in range(n):
         d = 0.0
         past = False
+        touches = False
         for k in range(ptr[U(p0 + i)], ptr[U(p0 + i + 1)]):
             q = U(z0 + k)
             j = idx[q]
             d += val[q] if j == i else 0.0
+            touches = touches or j >= wall_lo
             if j >= i:
                 past = True
             elif past:
                 lower_first = False
         dinv[U(o + i)] = 1.0 / d if d != 0.0 else 0.0
+        if wall_lo >= 0:
+            beside[i] = touches
     return lower_first
 
 
@@ -455,25 +463,17 @@ def _vcycle(f_ptr, f_idx, f_val, rhs, out, n_levels, sizes, vs, a_ptr, a_idx, a_
 
 
 @numba.njit(cache=True)
-def _near_wall_rows(ptr, idx, lo, n, beside):
-    """The rows the cycle sweeps once more at its end (:func:`_wall_sweep`), ascending: the fine level's
-    rows lo..n-1 (the wall particles') and, with ``beside``, the rows before them that hold a column >= lo
-    (the fluid beside the walls)."""
-    near = np.zeros(n, dtype=np.bool_)
+def _near_wall_rows(beside, lo, n):
+    """The rows the cycle sweeps once more at its end (:func:`_wall_sweep`), ascending: those flagged in
+    ``beside`` (the fluid rows coupled to a wall, flagged by :func:`_inverse_diagonal`'s pass) and the fine
+    level's rows lo..n-1 (the wall particles')."""
     count = 0
     for i in range(n):
-        hit = i >= lo
-        if beside and not hit:
-            for k in range(ptr[U(i)], ptr[U(i + 1)]):
-                if idx[U(k)] >= lo:
-                    hit = True
-                    break
-        near[i] = hit
-        count += hit
+        count += beside[i] or i >= lo
     rows = np.empty(count, dtype=np.int64)
     c = 0
     for i in range(n):
-        if near[i]:
+        if beside[i] or i >= lo:
             rows[c] = i
             c += 1
     return rows
@@ -537,8 +537,9 @@ def _cycle_workspace(f_ptr, f_idx, f_val, n, total, coarse_dinv, coarse_lower_fi
     them (:func:`_near_wall_rows`; the wall particles' rows start at ``wall_lo``; ``beside``: with the fluid's)."""
     dinv = coarse_dinv.copy()
     lower_first = coarse_lower_first.copy()
-    lower_first[0] = _inverse_diagonal(f_ptr, f_idx, f_val, 0, 0, n, dinv, 0)
-    wall_rows = _near_wall_rows(f_ptr, f_idx, wall_lo, n, beside)
+    near = np.zeros(n, dtype=np.bool_)  # the fluid rows coupled to a wall, with ``beside``
+    lower_first[0] = _inverse_diagonal(f_ptr, f_idx, f_val, 0, 0, n, dinv, 0, wall_lo if beside else n, near)
+    wall_rows = _near_wall_rows(near, wall_lo, n)
     n_beside = np.searchsorted(wall_rows, wall_lo)
     return (np.zeros(total), np.zeros(total), np.zeros(total), np.zeros(total), dinv, lower_first, wall_rows,
             n_beside)
