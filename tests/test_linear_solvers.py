@@ -6,6 +6,7 @@ import numpy as np
 import pyamg
 import pytest
 import scipy.sparse as sp
+from pyamg.relaxation.smoothing import change_smoothers
 
 from isph.solver import amg
 from isph.solver.linear_solvers import REBUILD_COST, CompiledAMGSolver, make_linear_solver
@@ -37,6 +38,20 @@ def test_compiled_vcycle_is_pyamgs_vcycle(method, monkeypatch):
     np.testing.assert_allclose(mine, theirs, rtol=1e-10, atol=1e-12 * np.abs(theirs).max())
 
 
+def test_a_vcycle_whose_fine_level_computes_its_residual_inside_the_sweep_is_pyamgs(monkeypatch):
+    """A fine level of at least FUSED_RESIDUAL_MIN_NNZ entries takes the fused pre-smoothing; one sweep
+    (forward before, backward after) is then pyamg's V-cycle with those smoothers."""
+    monkeypatch.setattr(amg, "MIN_BLOCK_ROWS", 10 ** 9)  # one block: plain Gauss-Seidel, as pyamg
+    A = _poisson(460, nonsymmetric=False)
+    assert A.nnz >= amg.FUSED_RESIDUAL_MIN_NNZ
+    h = amg.Hierarchy.from_matrix(A, "ruge_stuben")
+    ml = amg.build_pyamg(A, "ruge_stuben", 300)
+    change_smoothers(ml, ("gauss_seidel", {"sweep": "forward"}), ("gauss_seidel", {"sweep": "backward"}))
+    v = np.random.default_rng(9).random(A.shape[0])
+    theirs = ml.aspreconditioner(cycle="V") @ v
+    np.testing.assert_allclose(amg.vcycle(A, h, v, sweeps=1), theirs, rtol=1e-10, atol=1e-12 * np.abs(theirs).max())
+
+
 def _fluid_and_walls(n: int, seed: int):
     """A 2-D Laplacian for the fluid (n x n) and, after it, a row of wall unknowns, each the weighted average
     of the fluid beside it (the PPE's extrapolated wall rows), the bottom fluid row coupled to them. ``seed``
@@ -65,8 +80,8 @@ def test_the_wall_sweep_covers_the_wall_rows_and_the_fluid_rows_coupled_to_them(
 
     def swept(wall_lo, beside):
         out = amg._cycle_workspace(ptr, idx, A.data, n, h.vec_start[h.n_levels], h.dinv, h.lower_first, wall_lo,
-                                   beside)
-        return out[6], out[7]
+                                   beside, h.reach, h.blocks, h.block_start)
+        return out[7], out[8]
 
     # the bottom fluid row (k = 0..39, coupled to wall k) and the 40 walls, ascending; 40 of them fluid
     rows, n_beside = swept(nf, True)
@@ -152,11 +167,13 @@ def _full_and_from_zero_sweeps(A, b):
     dinv = np.zeros(n)
     lower_first = amg._inverse_diagonal(ptr, idx, A.data, 0, 0, n, dinv, 0, -1, np.zeros(0, dtype=bool))
     blocks = amg._blocks(n)
+    reach = np.empty(n, dtype=np.int32)
+    amg._row_reach(ptr, idx, 0, 0, n, blocks, 0, len(blocks) - 1, reach, 0)
     out = []
     for from_zero in (False, True):
         x = np.zeros(n)
         amg._hybrid_gs(ptr, idx, A.data, 0, 0, dinv, n, x, b, 0, blocks, 0, len(blocks) - 1, np.zeros(n), False,
-                       from_zero)
+                       reach, from_zero)
         out.append(x)
     return lower_first, len(blocks) - 1, out
 
@@ -169,6 +186,72 @@ def test_the_pre_smoothing_from_zero_reads_only_the_lower_entries_and_gives_the_
     lower_first, n_blocks, (full, from_zero) = _full_and_from_zero_sweeps(A, b)
     assert lower_first and n_blocks > 2
     assert np.array_equal(full, from_zero)
+
+
+def test_row_reach_is_a_rows_last_column_when_all_its_columns_lie_in_its_block():
+    """-1 marks the rows that read another smoothing block (their residual waits for every block)."""
+    A = sp.csr_matrix(pyamg.gallery.poisson((8,), format="csr"))  # tridiagonal
+    ptr, idx = A.indptr.astype(np.int64), A.indices.astype(np.int32)
+    blocks = np.array([0, 4, 8])
+    reach = np.zeros(8, dtype=np.int32)
+    amg._row_reach(ptr, idx, 0, 0, 8, blocks, 0, 2, reach, 0)
+    np.testing.assert_array_equal(reach, [1, 2, 3, -1, -1, 6, 7, 7])
+
+
+def _pre_smoothing_inputs(A, seed):
+    n = A.shape[0]
+    ptr, idx = A.indptr.astype(np.int64), A.indices.astype(np.int32)
+    dinv = np.zeros(n)
+    assert amg._inverse_diagonal(ptr, idx, A.data, 0, 0, n, dinv, 0, -1, np.zeros(0, dtype=bool))
+    blocks = amg._blocks(n)
+    reach = np.empty(n, dtype=np.int32)
+    amg._row_reach(ptr, idx, 0, 0, n, blocks, 0, len(blocks) - 1, reach, 0)
+    return ptr, idx, dinv, blocks, reach, np.random.default_rng(seed).random(n)
+
+
+@pytest.mark.parametrize("walls", [False, True])
+def test_the_residual_computed_inside_the_first_sweep_has_the_bits_of_the_sweep_then_the_residual(walls):
+    """The V-cycle's pre-smoothing from 0 computes r = b - A x a few rows behind the sweep (one pass over the
+    matrix fewer): x and r are those of the sweep followed by the residual pass, including the rows that read
+    other blocks or the walls at the end (their residual is computed after every block)."""
+    A = _fluid_and_walls(64, 3)[0] if walls else _poisson(96)
+    n = A.shape[0]
+    ptr, idx, dinv, blocks, reach, b = _pre_smoothing_inputs(A, 6)
+    nb = len(blocks) - 1
+    assert nb > 2 and 0 < np.count_nonzero(reach < 0) < n // 2
+    x1, r1 = np.zeros(n), np.zeros(n)
+    amg._hybrid_gs(ptr, idx, A.data, 0, 0, dinv, n, x1, b, 0, blocks, 0, nb, np.zeros(n), False, reach, True)
+    amg._residual_sub(ptr, idx, A.data, 0, 0, n, x1, b, r1, 0)
+    x2, r2 = np.zeros(n), np.full(n, np.nan)
+    amg._smooth_from_zero_residual(ptr, idx, A.data, 0, 0, dinv, n, x2, b, r2, 0, blocks, 0, nb, reach)
+    assert np.array_equal(x1, x2)
+    assert np.array_equal(r1, r2)
+    np.testing.assert_allclose(r2, b - A @ x2, rtol=1e-12, atol=1e-12)
+
+
+def test_the_hybrid_sweep_tests_columns_only_in_rows_that_leave_their_block():
+    """Rows whose columns all lie in their block read this sweep's values without the per-entry test: the same
+    bits as testing every entry (``reach`` all -1)."""
+    A = _poisson(96)
+    n = A.shape[0]
+    ptr, idx, dinv, blocks, reach, b = _pre_smoothing_inputs(A, 7)
+    x0 = np.random.default_rng(8).random(n)
+    out = []
+    for r in (reach, np.full(n, -1, dtype=np.int32)):
+        for backward in (False, True):
+            x = x0.copy()
+            amg._hybrid_gs(ptr, idx, A.data, 0, 0, dinv, n, x, b, 0, blocks, 0, len(blocks) - 1, np.zeros(n),
+                           backward, r)
+            out.append(x)
+    assert np.array_equal(out[0], out[2]) and np.array_equal(out[1], out[3])
+    for x, backward in ((out[0], False), (out[1], True)):  # hybrid Gauss-Seidel, written out
+        ref = x0.copy()
+        for lo, hi in zip(blocks[:-1], blocks[1:]):
+            for i in (range(hi - 1, lo - 1, -1) if backward else range(lo, hi)):
+                cols, vals = A.indices[A.indptr[i]:A.indptr[i + 1]], A.data[A.indptr[i]:A.indptr[i + 1]]
+                seen = np.where((cols >= lo) & (cols < hi), ref[cols], x0[cols])
+                ref[i] += (b[i] - vals @ seen) * dinv[i]
+        np.testing.assert_allclose(x, ref, rtol=1e-12, atol=1e-12)
 
 
 def test_rows_that_store_an_upper_entry_first_are_smoothed_over_the_whole_row():

@@ -14,6 +14,10 @@ preconditioned BiCGStab - V-cycles included - runs in one compiled call:
   row blocks, Jacobi across block boundaries, as hypre's hybrid smoother), so the blocks
   run on separate threads; the block count does not depend on the number of threads, so a
   run gives the same bits on 1 or 2 threads;
+* on a level too large for the cache, the pre-smoothing from zero computes the residual a few rows behind
+  its sweep, while the rows are still in cache (:func:`_smooth_from_zero_residual`), and the sweeps test
+  for other blocks' columns only in the rows that have such columns (``reach``, :func:`_row_reach`): the
+  same bits, one pass over such a level's matrix fewer a cycle and no per-entry test in most rows;
 * matrix-vector products row-parallel, dot products in fixed blocks (deterministic sums);
 * the cycle ends with one more serial sweep over the wall particles' rows and the fluid rows coupled
   to them (:func:`_wall_sweep`): where a surge runs along a wall, a kept hierarchy then needs no more
@@ -48,6 +52,10 @@ U = numba.uint64
 MIN_BLOCK_ROWS = 1024
 #: number of row blocks of the hybrid Gauss-Seidel smoother and of the blocked dot products
 N_BLOCKS = 8
+#: a level whose matrix has at least this many entries (12 MiB and more: it streams from memory) computes its
+#: residual inside the pre-smoothing (:func:`_smooth_from_zero_residual`); a smaller one stays in cache between
+#: the two passes, and there the fused loop cost 5% more of the paper dam break's solve (docs/performance.md)
+FUSED_RESIDUAL_MIN_NNZ = 1 << 20
 
 
 def _ruge_stuben(A: sp.csr_matrix, max_coarse: int):
@@ -178,6 +186,7 @@ class Hierarchy:
     method: str
     dinv: np.ndarray  # (vec_start[L],) inverse diagonals of levels 1..L-1 at their offsets (level 0: per solve)
     lower_first: np.ndarray  # (L,) bool: level l's rows store their entries j < i first (level 0: per solve)
+    reach: np.ndarray  # (vec_start[L],) int: levels 1..L-1's :func:`_row_reach` at their offsets (level 0: per solve)
 
     @classmethod
     def from_matrix(cls, A: sp.csr_matrix, method: str, max_coarse: int = 300) -> "Hierarchy":
@@ -206,11 +215,15 @@ class Hierarchy:
         dinv = np.zeros(int(vec_start[-1]))
         lower_first = np.zeros(len(levels), dtype=np.bool_)
         no_rows = np.zeros(0, dtype=np.bool_)
+        reach = np.full(int(vec_start[-1]), -1, dtype=np.int32)
+        flat_blocks = np.concatenate(blocks)
         for lvl in range(1, len(levels)):
             lower_first[lvl] = _inverse_diagonal(a[0], a[1], a[2], a[3][lvl - 1], a[4][lvl - 1], sizes[lvl], dinv,
                                                  vec_start[lvl], -1, no_rows)
+            _row_reach(a[0], a[1], a[3][lvl - 1], a[4][lvl - 1], sizes[lvl], flat_blocks, block_start[lvl],
+                       block_start[lvl + 1] - block_start[lvl] - 1, reach, vec_start[lvl])
         return cls(len(levels), sizes, vec_start, a, _flatten(P), _flatten(R),
-                   np.concatenate(blocks), block_start, lu, piv, method, dinv, lower_first)
+                   flat_blocks, block_start, lu, piv, method, dinv, lower_first, reach)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -300,20 +313,26 @@ def _inverse_diagonal(ptr, idx, val, p0, z0, n, dinv, o, wall_lo, beside):
 
 
 @numba.njit(cache=True)
-def _gs_block(ptr, idx, val, p0, z0, dinv, x, b, o, lo, hi, xold, hybrid, backward):
+def _gs_block(ptr, idx, val, p0, z0, dinv, x, b, o, lo, hi, xold, hybrid, backward, reach):
     """A Gauss-Seidel sweep over rows lo..hi-1, x_i += (b_i - sum_j a_ij x_j) / a_ii (the sum over
     the whole row, the diagonal with the old x_i: no test for the diagonal in the inner loop);
-    with ``hybrid``, values of rows outside the block are taken from ``xold`` (before the sweep)."""
+    with ``hybrid``, values of rows outside the block are taken from ``xold`` (before the sweep), tested
+    entry by entry only in the rows that have such columns (``reach`` < 0: :func:`_row_reach`)."""
     src = xold if hybrid else x
     width = U(hi - lo) if hybrid else U(1 << 62)
     for s in range(hi - lo):
         i = hi - 1 - s if backward else lo + s
         acc = b[U(o + i)]
-        for k in range(ptr[U(p0 + i)], ptr[U(p0 + i + 1)]):
-            q = U(z0 + k)
-            j = idx[q]
-            # inside the block (one unsigned comparison): the values of this sweep
-            acc -= val[q] * (x[U(o + j)] if U(j - lo) < width else src[U(o + j)])
+        if hybrid and reach[U(o + i)] < 0:
+            for k in range(ptr[U(p0 + i)], ptr[U(p0 + i + 1)]):
+                q = U(z0 + k)
+                j = idx[q]
+                # inside the block (one unsigned comparison): the values of this sweep
+                acc -= val[q] * (x[U(o + j)] if U(j - lo) < width else src[U(o + j)])
+        else:
+            for k in range(ptr[U(p0 + i)], ptr[U(p0 + i + 1)]):
+                q = U(z0 + k)
+                acc -= val[q] * x[U(o + idx[q])]
         d = dinv[U(o + i)]
         if d != 0.0:
             x[U(o + i)] += acc * d
@@ -339,18 +358,102 @@ def _gs_block_from_zero(ptr, idx, val, p0, z0, dinv, x, b, o, lo, hi):
             x[U(o + i)] += acc * d
 
 
+@numba.njit(cache=True)
+def _row_reach(ptr, idx, p0, z0, n, blocks, b0, nb, reach, o):
+    """reach[o+i] = the largest column of row i when all its columns lie in row i's smoothing block, else -1
+    (its residual then waits for every block: :func:`_smooth_from_zero_residual`)."""
+    for blk in range(nb):
+        lo, hi = blocks[b0 + blk], blocks[b0 + blk + 1]
+        for i in range(lo, hi):
+            m = i
+            inside = True
+            for k in range(ptr[U(p0 + i)], ptr[U(p0 + i + 1)]):
+                j = idx[U(z0 + k)]
+                inside = inside and lo <= j < hi
+                m = max(m, j)
+            reach[U(o + i)] = m if inside else -1
+
+
+@numba.njit(cache=True)
+def _residual_row(ptr, idx, val, p0, z0, i, x, b, r, o):
+    s = 0.0
+    for k in range(ptr[U(p0 + i)], ptr[U(p0 + i + 1)]):
+        q = U(z0 + k)
+        s += val[q] * x[U(o + idx[q])]
+    r[U(o + i)] = b[U(o + i)] - s
+
+
+@numba.njit(cache=True)
+def _gs_from_zero_residual(ptr, idx, val, p0, z0, dinv, x, b, r, o, lo, hi, reach):
+    """:func:`_gs_block_from_zero` over rows lo..hi-1 and, a few rows behind it, the residual r = b - A x of
+    each row whose columns are all final (``reach``: :func:`_row_reach`), while the row is still in cache;
+    rows that read other blocks are left to the caller. The same values as the sweep then the residual."""
+    k = lo
+    for i in range(lo, hi):
+        acc = b[U(o + i)]
+        for kk in range(ptr[U(p0 + i)], ptr[U(p0 + i + 1)]):
+            q = U(z0 + kk)
+            j = idx[q]
+            if j >= i:
+                break
+            if j >= lo:
+                acc -= val[q] * x[U(o + j)]
+        d = dinv[U(o + i)]
+        if d != 0.0:
+            x[U(o + i)] += acc * d
+        while k <= i:
+            m = reach[U(o + k)]
+            if m > i:
+                break
+            if m >= 0:
+                _residual_row(ptr, idx, val, p0, z0, k, x, b, r, o)
+            k += 1
+    for k2 in range(k, hi):
+        if reach[U(o + k2)] >= 0:
+            _residual_row(ptr, idx, val, p0, z0, k2, x, b, r, o)
+
+
 @numba.njit(cache=True, parallel=True)
-def _gs_blocks(ptr, idx, val, p0, z0, dinv, x, b, o, blocks, b0, nb, xold, backward, from_zero):
+def _gs_residual_blocks(ptr, idx, val, p0, z0, dinv, x, b, r, o, blocks, b0, nb, reach):
+    for blk in numba.prange(nb):
+        _gs_from_zero_residual(ptr, idx, val, p0, z0, dinv, x, b, r, o, blocks[b0 + blk], blocks[b0 + blk + 1],
+                               reach)
+
+
+@numba.njit(cache=True, parallel=True)
+def _residual_left_blocks(ptr, idx, val, p0, z0, x, b, r, o, blocks, b0, nb, reach):
+    """The residual of the rows :func:`_gs_from_zero_residual` left (``reach`` < 0), block by block."""
+    for blk in numba.prange(nb):
+        for i in range(blocks[b0 + blk], blocks[b0 + blk + 1]):
+            if reach[U(o + i)] < 0:
+                _residual_row(ptr, idx, val, p0, z0, i, x, b, r, o)
+
+
+@numba.njit(cache=True)
+def _smooth_from_zero_residual(ptr, idx, val, p0, z0, dinv, n, x, b, r, o, blocks, b0, nb, reach):
+    """One forward hybrid sweep of an x that is 0 (rows storing their lower entries first), then r = b - A x:
+    the residual of most rows computed inside the sweep (:func:`_gs_from_zero_residual`), of the rest after it
+    (none with one block). The same bits as :func:`_hybrid_gs` then :func:`_residual_sub`, one pass over the
+    matrix fewer."""
+    if nb == 1:
+        _gs_from_zero_residual(ptr, idx, val, p0, z0, dinv, x, b, r, o, 0, n, reach)
+    else:
+        _gs_residual_blocks(ptr, idx, val, p0, z0, dinv, x, b, r, o, blocks, b0, nb, reach)
+        _residual_left_blocks(ptr, idx, val, p0, z0, x, b, r, o, blocks, b0, nb, reach)
+
+
+@numba.njit(cache=True, parallel=True)
+def _gs_blocks(ptr, idx, val, p0, z0, dinv, x, b, o, blocks, b0, nb, xold, backward, from_zero, reach):
     for blk in numba.prange(nb):
         lo, hi = blocks[b0 + blk], blocks[b0 + blk + 1]
         if from_zero:
             _gs_block_from_zero(ptr, idx, val, p0, z0, dinv, x, b, o, lo, hi)
         else:
-            _gs_block(ptr, idx, val, p0, z0, dinv, x, b, o, lo, hi, xold, True, backward)
+            _gs_block(ptr, idx, val, p0, z0, dinv, x, b, o, lo, hi, xold, True, backward, reach)
 
 
 @numba.njit(cache=True)
-def _hybrid_gs(ptr, idx, val, p0, z0, dinv, n, x, b, o, blocks, b0, nb, xold, backward, from_zero=False):
+def _hybrid_gs(ptr, idx, val, p0, z0, dinv, n, x, b, o, blocks, b0, nb, xold, backward, reach, from_zero=False):
     """One hybrid Gauss-Seidel sweep: Gauss-Seidel within each row block, the values of other
     blocks from before the sweep, so that blocks are independent and run in parallel; one
     block is plain Gauss-Seidel. ``from_zero``: a forward sweep of an x that is 0 (the values of
@@ -359,12 +462,12 @@ def _hybrid_gs(ptr, idx, val, p0, z0, dinv, n, x, b, o, blocks, b0, nb, xold, ba
         if from_zero:
             _gs_block_from_zero(ptr, idx, val, p0, z0, dinv, x, b, o, 0, n)
         else:
-            _gs_block(ptr, idx, val, p0, z0, dinv, x, b, o, 0, n, xold, False, backward)
+            _gs_block(ptr, idx, val, p0, z0, dinv, x, b, o, 0, n, xold, False, backward, reach)
         return
     if not from_zero:
         for i in range(n):
             xold[o + i] = x[o + i]
-    _gs_blocks(ptr, idx, val, p0, z0, dinv, x, b, o, blocks, b0, nb, xold, backward, from_zero)
+    _gs_blocks(ptr, idx, val, p0, z0, dinv, x, b, o, blocks, b0, nb, xold, backward, from_zero, reach)
 
 
 @numba.njit(cache=True)
@@ -408,25 +511,27 @@ def _level_matrix(lvl, f_ptr, f_idx, f_val, a_ptr, a_idx, a_val, a_ps, a_zs):
 
 
 @numba.njit(cache=True)
-def _smooth(ptr, idx, val, p0, z0, dinv, n, x, b, o, blocks, b0, nb, xold, sweeps, post, from_zero):
+def _smooth(ptr, idx, val, p0, z0, dinv, n, x, b, o, blocks, b0, nb, xold, sweeps, post, from_zero, reach):
     """``sweeps`` alternating sweeps, forward first (2 = pyamg's symmetric Gauss-Seidel, pre and
     post); an odd count post-smooths backward first (1 = forward before, backward after).
     ``from_zero``: x is 0 and its rows store their lower entries first (the first sweep skips the rest)."""
     flip = post and sweeps % 2 == 1
     for s in range(sweeps):
         backward = (s % 2 == 1) != flip
-        _hybrid_gs(ptr, idx, val, p0, z0, dinv, n, x, b, o, blocks, b0, nb, xold, backward,
+        _hybrid_gs(ptr, idx, val, p0, z0, dinv, n, x, b, o, blocks, b0, nb, xold, backward, reach,
                    from_zero and s == 0 and not backward)
 
 
 @numba.njit(cache=True)
 def _vcycle(f_ptr, f_idx, f_val, rhs, out, n_levels, sizes, vs, a_ptr, a_idx, a_val, a_ps, a_zs,
             p_ptr, p_idx, p_val, p_ps, p_zs, r_ptr, r_idx, r_val, r_ps, r_zs, blocks, bs, lu, piv,
-            dinv, lower_first, sweeps, xw, bw, rw, xold, wall_rows, n_beside):
+            dinv, lower_first, reach, sweeps, xw, bw, rw, xold, wall_rows, n_beside):
     """out = M^-1 rhs by one V-cycle from a zero initial guess (pyamg's cycle, symmetric
     Gauss-Seidel pre- and post-smoothing with ``sweeps`` sweeps each); ``dinv`` holds every level's
     inverse diagonal at the levels' vector offsets, ``lower_first`` whether each level's rows store
-    their lower entries first (its pre-smoothing from 0 then reads only those). The fine level's
+    their lower entries first (its pre-smoothing from 0 then reads only those, and with one sweep on a level of
+    FUSED_RESIDUAL_MIN_NNZ entries or more computes the residual inside it), ``reach`` each level's
+    :func:`_row_reach`. The fine level's
     ``wall_rows`` (the first ``n_beside`` of them the fluid's beside the walls, then the wall particles') get
     one more Gauss-Seidel sweep at the very end (:func:`_wall_sweep`)."""
     n0 = sizes[0]
@@ -440,9 +545,12 @@ def _vcycle(f_ptr, f_idx, f_val, rhs, out, n_levels, sizes, vs, a_ptr, a_idx, a_
             xw[o + i] = 0.0
         ptr, idx, val, p0, z0 = _level_matrix(lvl, f_ptr, f_idx, f_val, a_ptr, a_idx, a_val, a_ps, a_zs)
         nb = bs[lvl + 1] - bs[lvl] - 1
-        _smooth(ptr, idx, val, p0, z0, dinv, n, xw, bw, o, blocks, bs[lvl], nb, xold, sweeps, False,
-                lower_first[lvl])
-        _residual_sub(ptr, idx, val, p0, z0, n, xw, bw, rw, o)
+        if sweeps == 1 and lower_first[lvl] and ptr[p0 + n] - ptr[p0] >= FUSED_RESIDUAL_MIN_NNZ:
+            _smooth_from_zero_residual(ptr, idx, val, p0, z0, dinv, n, xw, bw, rw, o, blocks, bs[lvl], nb, reach)
+        else:
+            _smooth(ptr, idx, val, p0, z0, dinv, n, xw, bw, o, blocks, bs[lvl], nb, xold, sweeps, False,
+                    lower_first[lvl], reach)
+            _residual_sub(ptr, idx, val, p0, z0, n, xw, bw, rw, o)
         # b_{l+1} = R_l r_l
         _spmv_sub(r_ptr, r_idx, r_val, r_ps[lvl], r_zs[lvl], sizes[lvl + 1], rw, o, bw, vs[lvl + 1], 0.0)
     if L == 1:
@@ -456,7 +564,7 @@ def _vcycle(f_ptr, f_idx, f_val, rhs, out, n_levels, sizes, vs, a_ptr, a_idx, a_
         ptr, idx, val, p0, z0 = _level_matrix(lvl, f_ptr, f_idx, f_val, a_ptr, a_idx, a_val, a_ps, a_zs)
         nb = bs[lvl + 1] - bs[lvl] - 1
         _smooth(ptr, idx, val, p0, z0, dinv, sizes[lvl], xw, bw, o, blocks, bs[lvl], nb, xold, sweeps, True,
-                False)
+                False, reach)
     _wall_sweep(f_ptr, f_idx, f_val, dinv, xw, bw, wall_rows, n_beside)
     for i in range(n0):
         out[i] = xw[i]
@@ -530,7 +638,8 @@ def _axpby(y, a, x, b, z):
 
 
 @numba.njit(cache=True)
-def _cycle_workspace(f_ptr, f_idx, f_val, n, total, coarse_dinv, coarse_lower_first, wall_lo, beside):
+def _cycle_workspace(f_ptr, f_idx, f_val, n, total, coarse_dinv, coarse_lower_first, wall_lo, beside, coarse_reach,
+                     blocks, bs):
     """The V-cycle's work vectors over all levels (x, b, r, the previous x of the hybrid sweeps), the
     inverse diagonals of every level and whether each level stores its lower entries first (the fine
     level's from the current matrix), and the rows of the final sweep with the number of fluid rows among
@@ -541,8 +650,10 @@ def _cycle_workspace(f_ptr, f_idx, f_val, n, total, coarse_dinv, coarse_lower_fi
     lower_first[0] = _inverse_diagonal(f_ptr, f_idx, f_val, 0, 0, n, dinv, 0, wall_lo if beside else n, near)
     wall_rows = _near_wall_rows(near, wall_lo, n)
     n_beside = np.searchsorted(wall_rows, wall_lo)
-    return (np.zeros(total), np.zeros(total), np.zeros(total), np.zeros(total), dinv, lower_first, wall_rows,
-            n_beside)
+    reach = coarse_reach.copy()
+    _row_reach(f_ptr, f_idx, 0, 0, n, blocks, bs[0], bs[1] - bs[0] - 1, reach, 0)
+    return (np.zeros(total), np.zeros(total), np.zeros(total), np.zeros(total), dinv, lower_first, reach,
+            wall_rows, n_beside)
 
 
 @numba.njit(cache=True)
@@ -568,13 +679,13 @@ def _update_x(x, alpha, phat, omega, shat):
 @numba.njit(cache=True)
 def _bicgstab(f_ptr, f_idx, f_val, b, x, rtol, maxiter, n_levels, sizes, vs, a_ptr, a_idx, a_val, a_ps,
               a_zs, p_ptr, p_idx, p_val, p_ps, p_zs, r_ptr, r_idx, r_val, r_ps, r_zs, blocks, bs, lu, piv,
-              coarse_dinv, coarse_lower_first, sweeps, wall_lo, beside):
-    """Right-preconditioned BiCGStab (van der Vorst 1992) with one V-cycle per preconditioner
-    application. x (the initial guess) is overwritten. Returns (iterations, relative residual);
-    the residual is recomputed from x at the end. Rows from ``wall_lo`` on: walls (``beside``: see _cycle_workspace)."""
+              coarse_dinv, coarse_lower_first, coarse_reach, sweeps, wall_lo, beside):
+    """Right-preconditioned BiCGStab (van der Vorst 1992), a V-cycle a preconditioner application, from x (overwritten).
+    Returns (iterations, relative residual recomputed from x). Rows >= ``wall_lo``: walls (see _cycle_workspace)."""
     n = b.shape[0]
-    xw, bw, rw, xold, dinv, lower_first, wall_rows, n_beside = _cycle_workspace(
-        f_ptr, f_idx, f_val, n, vs[n_levels], coarse_dinv, coarse_lower_first, wall_lo, beside)
+    xw, bw, rw, xold, dinv, lower_first, reach, wall_rows, n_beside = _cycle_workspace(
+        f_ptr, f_idx, f_val, n, vs[n_levels], coarse_dinv, coarse_lower_first, wall_lo, beside, coarse_reach, blocks,
+        bs)
     r = np.empty(n)
     _residual_sub(f_ptr, f_idx, f_val, 0, 0, n, x, b, r, 0)
     bnorm = np.sqrt(_dot(b, b))
@@ -599,7 +710,7 @@ def _bicgstab(f_ptr, f_idx, f_val, b, x, rtol, maxiter, n_levels, sizes, vs, a_p
         _direction(p, r, v, it, rho, rho_old, alpha, omega)
         _vcycle(f_ptr, f_idx, f_val, p, phat, n_levels, sizes, vs, a_ptr, a_idx, a_val, a_ps, a_zs, p_ptr,
                 p_idx, p_val, p_ps, p_zs, r_ptr, r_idx, r_val, r_ps, r_zs, blocks, bs, lu, piv, dinv, lower_first,
-                sweeps, xw, bw, rw, xold, wall_rows, n_beside)
+                reach, sweeps, xw, bw, rw, xold, wall_rows, n_beside)
         _spmv_sub(f_ptr, f_idx, f_val, 0, 0, n, phat, 0, v, 0, 0.0)
         rv = _dot(rhat, v)
         if rv == 0.0 or not np.isfinite(rv):
@@ -614,7 +725,7 @@ def _bicgstab(f_ptr, f_idx, f_val, b, x, rtol, maxiter, n_levels, sizes, vs, a_p
             break
         _vcycle(f_ptr, f_idx, f_val, s, shat, n_levels, sizes, vs, a_ptr, a_idx, a_val, a_ps, a_zs, p_ptr,
                 p_idx, p_val, p_ps, p_zs, r_ptr, r_idx, r_val, r_ps, r_zs, blocks, bs, lu, piv, dinv, lower_first,
-                sweeps, xw, bw, rw, xold, wall_rows, n_beside)
+                reach, sweeps, xw, bw, rw, xold, wall_rows, n_beside)
         _spmv_sub(f_ptr, f_idx, f_val, 0, 0, n, shat, 0, t, 0, 0.0)
         tt = _dot(t, t)
         omega = _dot(t, s) / tt if tt > 0.0 else 0.0
@@ -642,7 +753,7 @@ def bicgstab_amg(A: sp.csr_matrix, b: np.ndarray, x0: np.ndarray, hierarchy: Hie
     its, res = _bicgstab(A.indptr.astype(np.int64, copy=False), A.indices.astype(np.int32, copy=False), A.data,
                          np.ascontiguousarray(b, float),
                          x, float(rtol), int(maxiter), h.n_levels, h.sizes, h.vec_start, *h.a, *h.p, *h.r,
-                         h.blocks, h.block_start, h.lu, h.piv, h.dinv, h.lower_first, int(sweeps),
+                         h.blocks, h.block_start, h.lu, h.piv, h.dinv, h.lower_first, h.reach, int(sweeps),
                          _tail(wall_rows_from, A.shape[0]), bool(beside_walls))
     return x, int(its), float(res)
 
@@ -657,10 +768,10 @@ def vcycle(A: sp.csr_matrix, hierarchy: Hierarchy, rhs: np.ndarray, sweeps: int 
     h = hierarchy
     out = np.empty(A.shape[0])
     f_ptr, f_idx = A.indptr.astype(np.int64, copy=False), A.indices.astype(np.int32, copy=False)
-    xw, bw, rw, xold, dinv, lower_first, wall_rows, n_beside = _cycle_workspace(
+    xw, bw, rw, xold, dinv, lower_first, reach, wall_rows, n_beside = _cycle_workspace(
         f_ptr, f_idx, A.data, A.shape[0], h.vec_start[h.n_levels], h.dinv, h.lower_first,
-        _tail(wall_rows_from, A.shape[0]), bool(beside_walls))
+        _tail(wall_rows_from, A.shape[0]), bool(beside_walls), h.reach, h.blocks, h.block_start)
     _vcycle(f_ptr, f_idx, A.data, np.ascontiguousarray(rhs, float), out, h.n_levels, h.sizes, h.vec_start, *h.a,
-            *h.p, *h.r, h.blocks, h.block_start, h.lu, h.piv, dinv, lower_first, int(sweeps), xw, bw, rw, xold,
+            *h.p, *h.r, h.blocks, h.block_start, h.lu, h.piv, dinv, lower_first, reach, int(sweeps), xw, bw, rw, xold,
             wall_rows, n_beside)
     return out
