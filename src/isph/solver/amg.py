@@ -259,14 +259,20 @@ def _spmv_sub(ptr, idx, val, p0, z0, n, x, x0, y, y0, beta):
         _spmv_rows(ptr, idx, val, p0, z0, 0, n, x, x0, y, y0, beta)
 
 
+@numba.njit(cache=True, inline="always")
+def _residual_row(ptr, idx, val, p0, z0, i, x, b, r, o):
+    """r_i = b_i - (A x)_i for row i of the CSR matrix at (p0, z0), vectors at offset o."""
+    s = 0.0
+    for k in range(ptr[U(p0 + i)], ptr[U(p0 + i + 1)]):
+        q = U(z0 + k)
+        s += val[q] * x[U(o + idx[q])]
+    r[U(o + i)] = b[U(o + i)] - s
+
+
 @numba.njit(cache=True)
 def _residual_rows(ptr, idx, val, p0, z0, lo, hi, x, b, r, o):
     for i in range(lo, hi):
-        s = 0.0
-        for k in range(ptr[U(p0 + i)], ptr[U(p0 + i + 1)]):
-            q = U(z0 + k)
-            s += val[q] * x[U(o + idx[q])]
-        r[U(o + i)] = b[U(o + i)] - s
+        _residual_row(ptr, idx, val, p0, z0, i, x, b, r, o)
 
 
 @numba.njit(cache=True, parallel=True)
@@ -345,17 +351,23 @@ def _gs_block_from_zero(ptr, idx, val, p0, z0, dinv, x, b, o, lo, hi):
     checked that), so the row is read up to its first entry j >= i. The same values as the full
     sweep: the entries it skips multiply zeros."""
     for i in range(lo, hi):
-        acc = b[U(o + i)]
-        for k in range(ptr[U(p0 + i)], ptr[U(p0 + i + 1)]):
-            q = U(z0 + k)
-            j = idx[q]
-            if j >= i:
-                break
-            if j >= lo:
-                acc -= val[q] * x[U(o + j)]
-        d = dinv[U(o + i)]
-        if d != 0.0:
-            x[U(o + i)] += acc * d
+        _gs_row_from_zero(ptr, idx, val, p0, z0, dinv, x, b, o, lo, i)
+
+
+@numba.njit(cache=True, inline="always")
+def _gs_row_from_zero(ptr, idx, val, p0, z0, dinv, x, b, o, lo, i):
+    """Row i of :func:`_gs_block_from_zero` (block from lo)."""
+    acc = b[U(o + i)]
+    for k in range(ptr[U(p0 + i)], ptr[U(p0 + i + 1)]):
+        q = U(z0 + k)
+        j = idx[q]
+        if j >= i:
+            break
+        if j >= lo:
+            acc -= val[q] * x[U(o + j)]
+    d = dinv[U(o + i)]
+    if d != 0.0:
+        x[U(o + i)] += acc * d
 
 
 @numba.njit(cache=True)
@@ -375,32 +387,13 @@ def _row_reach(ptr, idx, p0, z0, n, blocks, b0, nb, reach, o):
 
 
 @numba.njit(cache=True)
-def _residual_row(ptr, idx, val, p0, z0, i, x, b, r, o):
-    s = 0.0
-    for k in range(ptr[U(p0 + i)], ptr[U(p0 + i + 1)]):
-        q = U(z0 + k)
-        s += val[q] * x[U(o + idx[q])]
-    r[U(o + i)] = b[U(o + i)] - s
-
-
-@numba.njit(cache=True)
 def _gs_from_zero_residual(ptr, idx, val, p0, z0, dinv, x, b, r, o, lo, hi, reach):
     """:func:`_gs_block_from_zero` over rows lo..hi-1 and, a few rows behind it, the residual r = b - A x of
     each row whose columns are all final (``reach``: :func:`_row_reach`), while the row is still in cache;
     rows that read other blocks are left to the caller. The same values as the sweep then the residual."""
     k = lo
     for i in range(lo, hi):
-        acc = b[U(o + i)]
-        for kk in range(ptr[U(p0 + i)], ptr[U(p0 + i + 1)]):
-            q = U(z0 + kk)
-            j = idx[q]
-            if j >= i:
-                break
-            if j >= lo:
-                acc -= val[q] * x[U(o + j)]
-        d = dinv[U(o + i)]
-        if d != 0.0:
-            x[U(o + i)] += acc * d
+        _gs_row_from_zero(ptr, idx, val, p0, z0, dinv, x, b, o, lo, i)
         while k <= i:
             m = reach[U(o + k)]
             if m > i:
