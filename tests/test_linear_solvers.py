@@ -436,3 +436,83 @@ def test_the_step_tells_the_solver_where_the_wall_rows_start():
     assert seen and all(w == ps.n_fluid for _, w in seen)
     n_unknowns = seen[0][0]
     assert np.all(ps.kind[:ps.n_fluid] == Kind.FLUID) and np.all(ps.kind[ps.n_fluid:n_unknowns] == Kind.WALL)
+
+
+def test_the_rows_of_the_largest_residuals_are_those_holding_the_share_and_two_rings_of_their_columns():
+    """A residual on row 10 holds all but 1e-6 of ||r||^2: with share 0.999 it alone is picked, then the columns
+    of its row (9, 11) and of theirs (8, 12); a share beyond its part takes row 3's too. Rows of zero residual
+    are never picked by their residual."""
+    A = sp.csr_matrix(pyamg.gallery.poisson((20,), format="csr"))  # tridiagonal
+    ptr, idx = A.indptr.astype(np.int64), A.indices.astype(np.int32)
+    r = np.zeros(20)
+    r[10], r[3] = 1.0, 1e-3
+    np.testing.assert_array_equal(amg._large_residual_rows(ptr, idx, r, 0.999, 2), [8, 9, 10, 11, 12])
+    np.testing.assert_array_equal(amg._large_residual_rows(ptr, idx, r, 0.999, 0), [10])
+    np.testing.assert_array_equal(amg._large_residual_rows(ptr, idx, r, 1.0 - 1e-9, 1), [2, 3, 4, 9, 10, 11])
+    assert amg._large_residual_rows(ptr, idx, np.zeros(20), 0.999, 2).size == 0
+
+
+def _warm_start_off_in_a_few_places(n=64):
+    """A Poisson system and a warm start exact but at five unknowns (between two steps of the dam break the
+    pressure changes most in a few places: 10 rows held 92% of the warm start's squared residual at 3e5
+    particles)."""
+    A = _poisson(n)
+    x_true = np.random.default_rng(11).random(A.shape[0])
+    b = A @ x_true
+    x0 = x_true.copy()
+    x0[[100, 1500, 2222, 3000, 4000]] += 1.0
+    return A, b, x0, x_true
+
+
+def test_relaxing_the_warm_start_where_its_residual_is_largest_cuts_the_residual_and_the_iterations():
+    A, b, x0, x_true = _warm_start_off_in_a_few_places()
+    h = amg.Hierarchy.from_matrix(A, "ruge_stuben")
+    ptr, idx, n = A.indptr.astype(np.int64), A.indices.astype(np.int32), A.shape[0]
+    dinv = np.zeros(n)
+    amg._inverse_diagonal(ptr, idx, A.data, 0, 0, n, dinv, 0, -1, np.zeros(0, dtype=bool))
+    x, r = x0.copy(), b - A @ x0
+    swept = amg._relax_large_residuals(ptr, idx, A.data, dinv, x, b, r, 2)
+    assert 0 < swept < n // 10  # the bump's edge and two rings, not the whole system
+    np.testing.assert_allclose(r, b - A @ x, rtol=0, atol=1e-12)  # the residual of the relaxed start
+    assert np.linalg.norm(r) < 0.3 * np.linalg.norm(b - A @ x0)
+    its = {}
+    for k in (0, 2):
+        xk, its[k], res = amg.bicgstab_amg(A, b, x0, h, 1e-10, 200, 1, local_sweeps=k)
+        assert res <= 1e-10
+        np.testing.assert_allclose(xk, x_true, rtol=0, atol=1e-7)
+    assert its[2] < its[0]
+
+
+def test_a_residual_spread_over_most_rows_is_left_to_the_cycles():
+    """Where 99.9% of the squared residual needs more than LOCAL_MAX_SHARE of the rows, nothing is swept (x and r
+    stay as they are): sweeping most rows costs more than the iterations it saves."""
+    A = _poisson(48)
+    n = A.shape[0]
+    ptr, idx, dinv, _, _, b = _pre_smoothing_inputs(A, 12)
+    x0 = np.random.default_rng(13).random(n)  # wrong everywhere
+    x, r = x0.copy(), b - A @ x0
+    r0 = r.copy()
+    assert amg._relax_large_residuals(ptr, idx, A.data, dinv, x, b, r, 2) == 0
+    assert np.array_equal(x, x0) and np.array_equal(r, r0)
+
+
+def test_the_relaxed_start_gives_the_same_bits_on_one_and_two_threads():
+    A, b, x0, _ = _warm_start_off_in_a_few_places(96)  # several smoothing blocks
+    h = amg.Hierarchy.from_matrix(A, "ruge_stuben")
+    before = numba.get_num_threads()
+    out = []
+    try:
+        for threads in (1, min(2, numba.config.NUMBA_NUM_THREADS)):
+            numba.set_num_threads(threads)
+            out.append(amg.bicgstab_amg(A, b, x0, h, 1e-9, 200, 1, local_sweeps=2))
+    finally:
+        numba.set_num_threads(before)
+    assert out[0][1] == out[1][1] and np.array_equal(out[0][0], out[1][0])
+
+
+def test_the_cases_local_sweeps_reach_the_compiled_solver():
+    from isph.setup.cases import load_case
+    from isph.solver.linear_solvers import linear_solver
+
+    assert linear_solver(load_case("dam_break").solver.ppe).local_sweeps == 2
+    assert linear_solver(load_case("dam_break", ["solver.ppe.local_sweeps=0"]).solver.ppe).local_sweeps == 0

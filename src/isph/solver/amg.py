@@ -56,6 +56,13 @@ N_BLOCKS = 8
 #: residual inside the pre-smoothing (:func:`_smooth_from_zero_residual`); a smaller one stays in cache between
 #: the two passes, and there the fused loop cost 5% more of the paper dam break's solve (docs/performance.md)
 FUSED_RESIDUAL_MIN_NNZ = 1 << 20
+#: the local relaxation of the warm start (:func:`_relax_large_residuals`): the rows holding this share of its
+#: squared residual, and the rows of their columns to ``LOCAL_RINGS`` rings, are swept before the first cycle
+LOCAL_SHARE = 0.999
+LOCAL_RINGS = 2
+#: ... unless they are more than this share of the rows: the residual is then not concentrated, and sweeping most
+#: rows twice costs more than the iterations it saves (the Zhou case after its impact: 40-80% of the rows)
+LOCAL_MAX_SHARE = 0.3
 
 
 def _ruge_stuben(A: sp.csr_matrix, max_coarse: int):
@@ -611,6 +618,67 @@ def _wall_sweep(ptr, idx, val, dinv, x, b, rows, n_beside):
 
 
 @numba.njit(cache=True)
+def _large_residual_rows(ptr, idx, r, share, rings):
+    """The rows, ascending, whose |r_i| has a binary exponent at least e, the largest e such that these rows hold
+    ``share`` of ||r||^2 (a histogram by exponent: one pass, no sort), and the columns of their rows to ``rings``
+    rings."""
+    n = r.shape[0]
+    bits = r.view(np.int64)
+    hist = np.zeros(2048)
+    total = 0.0
+    for i in range(n):
+        v = r[i] * r[i]
+        hist[(bits[i] >> 52) & 0x7FF] += v
+        total += v
+    cut = 0
+    acc = 0.0
+    for e in range(2047, -1, -1):
+        acc += hist[e]
+        if acc >= share * total:
+            cut = e
+            break
+    marked = np.zeros(n, dtype=np.bool_)
+    rows = np.empty(n, dtype=np.int64)
+    m = 0
+    for i in range(n):
+        if ((bits[i] >> 52) & 0x7FF) >= cut and r[i] != 0.0:
+            marked[i] = True
+            rows[m] = i
+            m += 1
+    lo = 0
+    for _ in range(rings):
+        hi = m
+        for t in range(lo, hi):
+            for k in range(ptr[U(rows[t])], ptr[U(rows[t] + 1)]):
+                j = idx[U(k)]
+                if not marked[j]:
+                    marked[j] = True
+                    rows[m] = j
+                    m += 1
+        lo = hi
+    return np.nonzero(marked)[0]
+
+
+@numba.njit(cache=True)
+def _relax_large_residuals(ptr, idx, val, dinv, x, b, r, sweeps):
+    """Adaptive relaxation of the warm start (Ruede 1993): ``sweeps`` symmetric Gauss-Seidel sweeps of the fine
+    level over the rows of its largest residuals (:func:`_large_residual_rows` with LOCAL_SHARE and LOCAL_RINGS),
+    then r = b - A x again. From one step to the next the pressure changes most in a few places (at the dam
+    break's toe, 10 rows held 92% of ||b - A p_n||^2 at 3e5 particles); a V-cycle reduces a residual there no
+    faster than anywhere, at the cost of a pass over every row. Nothing is swept when those rows are more than
+    LOCAL_MAX_SHARE of all. Returns the number of rows swept."""
+    rows = _large_residual_rows(ptr, idx, r, LOCAL_SHARE, LOCAL_RINGS)
+    m = rows.shape[0]
+    if m > LOCAL_MAX_SHARE * x.shape[0]:
+        return 0
+    for _ in range(sweeps):
+        _gs_rows(ptr, idx, val, dinv, x, b, rows, m, False)
+        _gs_rows(ptr, idx, val, dinv, x, b, rows, m, True)
+    _residual_sub(ptr, idx, val, 0, 0, x.shape[0], x, b, r, 0)
+    return m
+
+
+@numba.njit(cache=True)
 def _dot(a, b):
     """Dot product summed in fixed blocks, in order (the same bits on any number of threads)."""
     n = a.shape[0]
@@ -670,25 +738,37 @@ def _update_x(x, alpha, phat, omega, shat):
 
 
 @numba.njit(cache=True)
-def _bicgstab(f_ptr, f_idx, f_val, b, x, rtol, maxiter, n_levels, sizes, vs, a_ptr, a_idx, a_val, a_ps,
-              a_zs, p_ptr, p_idx, p_val, p_ps, p_zs, r_ptr, r_idx, r_val, r_ps, r_zs, blocks, bs, lu, piv,
-              coarse_dinv, coarse_lower_first, coarse_reach, sweeps, wall_lo, beside):
-    """Right-preconditioned BiCGStab (van der Vorst 1992), a V-cycle a preconditioner application, from x (overwritten).
-    Returns (iterations, relative residual recomputed from x). Rows >= ``wall_lo``: walls (see _cycle_workspace)."""
+def _start(f_ptr, f_idx, f_val, dinv, x, b, rtol, local_sweeps):
+    """BiCGStab's start: (r = b - A x, ||b||, ||r||), x relaxed first where its residual is largest
+    (:func:`_relax_large_residuals`, ``local_sweeps`` > 0), x = 0 for b = 0."""
     n = b.shape[0]
-    xw, bw, rw, xold, dinv, lower_first, reach, wall_rows, n_beside = _cycle_workspace(
-        f_ptr, f_idx, f_val, n, vs[n_levels], coarse_dinv, coarse_lower_first, wall_lo, beside, coarse_reach, blocks,
-        bs)
     r = np.empty(n)
     _residual_sub(f_ptr, f_idx, f_val, 0, 0, n, x, b, r, 0)
     bnorm = np.sqrt(_dot(b, b))
     if bnorm == 0.0:
-        for i in range(n):
-            x[i] = 0.0
-        return 0, 0.0
+        x[:] = 0.0
+        return r, 0.0, 0.0
     rnorm = np.sqrt(_dot(r, r))
+    if local_sweeps > 0 and rnorm > rtol * bnorm and _relax_large_residuals(f_ptr, f_idx, f_val, dinv, x, b, r,
+                                                                              local_sweeps) > 0:
+        rnorm = np.sqrt(_dot(r, r))
+    return r, bnorm, rnorm
+
+
+@numba.njit(cache=True)
+def _bicgstab(f_ptr, f_idx, f_val, b, x, rtol, maxiter, n_levels, sizes, vs, a_ptr, a_idx, a_val, a_ps,
+              a_zs, p_ptr, p_idx, p_val, p_ps, p_zs, r_ptr, r_idx, r_val, r_ps, r_zs, blocks, bs, lu, piv,
+              coarse_dinv, coarse_lower_first, coarse_reach, sweeps, wall_lo, beside, local_sweeps):
+    """Right-preconditioned BiCGStab (van der Vorst 1992), a V-cycle a preconditioner application, from x (overwritten;
+    first ``local_sweeps`` sweeps of :func:`_relax_large_residuals`). Returns (iterations, relative residual
+    recomputed from x). Rows >= ``wall_lo``: walls (see _cycle_workspace)."""
+    n = b.shape[0]
+    xw, bw, rw, xold, dinv, lower_first, reach, wall_rows, n_beside = _cycle_workspace(
+        f_ptr, f_idx, f_val, n, vs[n_levels], coarse_dinv, coarse_lower_first, wall_lo, beside, coarse_reach, blocks,
+        bs)
+    r, bnorm, rnorm = _start(f_ptr, f_idx, f_val, dinv, x, b, rtol, local_sweeps)
     if rnorm <= rtol * bnorm:
-        return 0, rnorm / bnorm
+        return 0, rnorm / bnorm if bnorm > 0.0 else 0.0
     rhat = r.copy()
     p, v, phat, shat, s, t = np.zeros(n), np.zeros(n), np.empty(n), np.empty(n), np.empty(n), np.empty(n)
     rho_old = 1.0
@@ -734,11 +814,13 @@ def _bicgstab(f_ptr, f_idx, f_val, b, x, rtol, maxiter, n_levels, sizes, vs, a_p
 
 def bicgstab_amg(A: sp.csr_matrix, b: np.ndarray, x0: np.ndarray, hierarchy: Hierarchy, rtol: float,
                  maxiter: int, sweeps: int = 2, wall_rows_from: int | None = None,
-                 beside_walls: bool = True) -> tuple[np.ndarray, int, float]:
+                 beside_walls: bool = True, local_sweeps: int = 0) -> tuple[np.ndarray, int, float]:
     """Solve A x = b by BiCGStab preconditioned with one V-cycle of ``hierarchy`` (its coarse levels;
     the fine level is A itself), its rows from ``wall_rows_from`` on (the wall particles') and the rows
     coupled to them (``beside_walls``; else those rows alone) swept once more at the end of each cycle
-    (:func:`_wall_sweep`; None: no rows). Returns (x, iterations, relative residual ||b - A x|| / ||b||)."""
+    (:func:`_wall_sweep`; None: no rows); the warm start first relaxed where its residual is largest
+    (``local_sweeps``: :func:`_relax_large_residuals`; 0: not). Returns (x, iterations, relative residual
+    ||b - A x|| / ||b||)."""
     if hierarchy.sizes[0] != A.shape[0]:
         raise ValueError(f"hierarchy of {hierarchy.sizes[0]} unknowns for a matrix of {A.shape[0]}")
     x = np.array(x0, dtype=np.float64, copy=True)
@@ -747,7 +829,7 @@ def bicgstab_amg(A: sp.csr_matrix, b: np.ndarray, x0: np.ndarray, hierarchy: Hie
                          np.ascontiguousarray(b, float),
                          x, float(rtol), int(maxiter), h.n_levels, h.sizes, h.vec_start, *h.a, *h.p, *h.r,
                          h.blocks, h.block_start, h.lu, h.piv, h.dinv, h.lower_first, h.reach, int(sweeps),
-                         _tail(wall_rows_from, A.shape[0]), bool(beside_walls))
+                         _tail(wall_rows_from, A.shape[0]), bool(beside_walls), int(local_sweeps))
     return x, int(its), float(res)
 
 

@@ -179,17 +179,18 @@ class CompiledAMGSolver(_AMGSolver):
     krylov_methods = ("bicgstab",)
 
     def __init__(self, rtol, max_iterations, amg_method="ruge_stuben", reuse_steps=10, sweeps=1,
-                 wall_sweep="beside_walls", **kw):
+                 wall_sweep="beside_walls", local_sweeps=0, **kw):
         super().__init__(rtol, max_iterations, amg_method, reuse_steps)
         self.sweeps = sweeps
         self.beside_walls = amg.WALL_SWEEPS.get(wall_sweep)
+        self.local_sweeps = local_sweeps
 
     def _build(self, A):
         return amg.Hierarchy.from_matrix(A, self.kept.method)
 
     def _iterate(self, A, b, x0, h, bnorm, wall_rows_from):
         return amg.bicgstab_amg(A, b, x0, h, self.rtol, self.max_iterations, self.sweeps, wall_rows_from,
-                                self.beside_walls)
+                                self.beside_walls, self.local_sweeps)
 
 
 class ScipyAMGSolver(_AMGSolver):
@@ -270,12 +271,14 @@ class LinearSettings:
     amg_reuse: int = 10
     smoothing_sweeps: int = 1
     wall_sweep: str = "beside_walls"
+    local_sweeps: int = 0
 
 
 def _compiled(s: LinearSettings) -> LinearSolver:
     if s.solver not in CompiledAMGSolver.krylov_methods:
         raise ValueError("solver.ppe.backend = 'compiled' runs BiCGStab; use backend = 'scipy' for gmres")
-    return CompiledAMGSolver(s.rtol, s.max_iterations, s.amg, s.amg_reuse, s.smoothing_sweeps, s.wall_sweep)
+    return CompiledAMGSolver(s.rtol, s.max_iterations, s.amg, s.amg_reuse, s.smoothing_sweeps, s.wall_sweep,
+                             s.local_sweeps)
 
 
 def _scipy(s: LinearSettings) -> LinearSolver:
@@ -309,7 +312,7 @@ def linear_solver(section) -> LinearSolver:
     """The linear solver a case's ``solver.ppe`` section (or a :class:`LinearSettings`) asks for."""
     s = section if isinstance(section, LinearSettings) else LinearSettings(
         section.solver, section.preconditioner, section.backend, section.amg, section.rtol, section.max_iterations,
-        section.amg_reuse, section.smoothing_sweeps, section.wall_sweep)
+        section.amg_reuse, section.smoothing_sweeps, section.wall_sweep, section.local_sweeps)
     return LINEAR_SOLVERS.get(s.solver)(s)
 
 
