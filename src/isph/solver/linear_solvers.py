@@ -7,7 +7,8 @@ resumed run stays bitwise identical.
 
 * ``compiled`` (default): BiCGStab preconditioned by one AMG V-cycle, the whole iteration in
   one Numba call (:mod:`isph.solver.amg`); the hierarchy (``solver.ppe.amg``) is built by pyamg and
-  kept while it stays good.
+  kept while it stays good; the warm start is first relaxed where its residual is largest
+  (``solver.ppe.local_sweeps``).
 * ``scipy``: scipy's BiCGStab or GMRES (``solver.ppe.solver``) with pyamg's own V-cycle as
   preconditioner (or none), the reference implementation.
 * ``direct``: SuperLU (small cases only).
