@@ -115,8 +115,8 @@ class PPE:
                          choices=FAMILIES["solver.ppe.wall_sweep"])
     local_sweeps: int = _f(2, "int", "", "symmetric Gauss-Seidel sweeps of the warm start over the rows of its "
                            "largest residuals and two rings of their neighbours before the first V-cycle (compiled "
-                           "backend; the rows that hold 99.9% of its squared residual, none where they are more than 30% of all "
-                           "rows); 0 = none", lo=0, hi=20)
+                           "backend; the rows that hold 99.9% of its squared residual, none where they are more "
+                           "than 30% of all rows); 0 = none", lo=0, hi=20)
     amg_reuse: int = _f(50, "int", "steps", "keep the AMG hierarchy for up to this many steps (rebuilt sooner once "
                         "its solves needed 8 iterations more than its first one, summed, or one needed more than "
                         "1.5 times its first count + 2); 0 = rebuild every step", lo=0, hi=1000)
