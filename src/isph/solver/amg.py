@@ -358,23 +358,17 @@ def _gs_block_from_zero(ptr, idx, val, p0, z0, dinv, x, b, o, lo, hi):
     checked that), so the row is read up to its first entry j >= i. The same values as the full
     sweep: the entries it skips multiply zeros."""
     for i in range(lo, hi):
-        _gs_row_from_zero(ptr, idx, val, p0, z0, dinv, x, b, o, lo, i)
-
-
-@numba.njit(cache=True, inline="always")
-def _gs_row_from_zero(ptr, idx, val, p0, z0, dinv, x, b, o, lo, i):
-    """Row i of :func:`_gs_block_from_zero` (block from lo)."""
-    acc = b[U(o + i)]
-    for k in range(ptr[U(p0 + i)], ptr[U(p0 + i + 1)]):
-        q = U(z0 + k)
-        j = idx[q]
-        if j >= i:
-            break
-        if j >= lo:
-            acc -= val[q] * x[U(o + j)]
-    d = dinv[U(o + i)]
-    if d != 0.0:
-        x[U(o + i)] += acc * d
+        acc = b[U(o + i)]
+        for k in range(ptr[U(p0 + i)], ptr[U(p0 + i + 1)]):
+            q = U(z0 + k)
+            j = idx[q]
+            if j >= i:
+                break
+            if j >= lo:
+                acc -= val[q] * x[U(o + j)]
+        d = dinv[U(o + i)]
+        if d != 0.0:
+            x[U(o + i)] += acc * d
 
 
 @numba.njit(cache=True)
@@ -400,7 +394,18 @@ def _gs_from_zero_residual(ptr, idx, val, p0, z0, dinv, x, b, r, o, lo, hi, reac
     rows that read other blocks are left to the caller. The same values as the sweep then the residual."""
     k = lo
     for i in range(lo, hi):
-        _gs_row_from_zero(ptr, idx, val, p0, z0, dinv, x, b, o, lo, i)
+        # the row of _gs_block_from_zero, written out: as an inlined function Numba made both sweeps 1.6-2x slower
+        acc = b[U(o + i)]
+        for kk in range(ptr[U(p0 + i)], ptr[U(p0 + i + 1)]):
+            q = U(z0 + kk)
+            j = idx[q]
+            if j >= i:
+                break
+            if j >= lo:
+                acc -= val[q] * x[U(o + j)]
+        d = dinv[U(o + i)]
+        if d != 0.0:
+            x[U(o + i)] += acc * d
         while k <= i:
             m = reach[U(o + k)]
             if m > i:
