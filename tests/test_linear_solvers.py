@@ -516,3 +516,87 @@ def test_the_cases_local_sweeps_reach_the_compiled_solver():
 
     assert linear_solver(load_case("dam_break").solver.ppe).local_sweeps == 2
     assert linear_solver(load_case("dam_break", ["solver.ppe.local_sweeps=0"]).solver.ppe).local_sweeps == 0
+
+
+def _kernel_laplacian(n=40, radius=2.6):
+    """An SPH-like Laplacian on an n x n lattice: every neighbour within ``radius`` spacings coupled with weight
+    (radius - r)^3, so that the nearest and diagonal neighbours are strong and the rings at 2 and 2.24 spacings
+    weak (as in the PPE), and the edge rows held by an extra diagonal term (a Dirichlet boundary)."""
+    xs, ys = np.meshgrid(np.arange(n), np.arange(n))
+    pts = np.column_stack([xs.ravel(), ys.ravel()]).astype(float)
+    rows, cols, vals = [], [], []
+    for i, p in enumerate(pts):
+        d = np.hypot(*(pts - p).T)
+        near = np.flatnonzero(d < radius)  # ascending: entries left of the diagonal first
+        w = np.where(near == i, 0.0, -(radius - d[near]) ** 3)
+        edge = p.min() == 0 or p.max() == n - 1
+        w[near == i] = -w.sum() + (5.0 if edge else 0.0)
+        rows += [i] * near.size
+        cols += near.tolist()
+        vals += w.tolist()
+    A = sp.csr_matrix((vals, (rows, cols)), shape=(n * n, n * n))
+    A.sort_indices()
+    return A
+
+
+def test_lumping_moves_each_rows_weak_couplings_onto_its_diagonal_and_keeps_the_row_sums():
+    """Row 0: -0.05 is below 0.2 of its largest coupling (-1), so it moves onto the diagonal; the zero goes too;
+    two diagonal entries are summed into the first. Row 1 has no diagonal entry and is kept whole. Row 2 keeps
+    its entries (none weak). The kept entries keep their order, and the inverse diagonal is A's."""
+    ptr = np.array([0, 5, 7, 9], dtype=np.int64)
+    idx = np.array([0, 1, 2, 0, 0, 0, 2, 1, 2], dtype=np.int32)
+    val = np.array([3.0, -1.0, -0.05, 0.0, 1.0, -0.01, 0.5, -1.0, 2.0])
+    s_ptr, s_idx, s_val, dinv = amg._lumped(ptr, idx, val, 3, 0.2)
+    np.testing.assert_array_equal(s_ptr, [0, 2, 4, 6])
+    np.testing.assert_array_equal(s_idx, [0, 1, 0, 2, 1, 2])
+    np.testing.assert_allclose(s_val, [3.95, -1.0, -0.01, 0.5, -1.0, 2.0])
+    A = sp.csr_matrix((val, idx, ptr), shape=(3, 3))
+    S = sp.csr_matrix((s_val, s_idx, s_ptr), shape=(3, 3))
+    np.testing.assert_allclose(S.sum(axis=1), A.sum(axis=1))
+    np.testing.assert_allclose(dinv, [1 / 4.0, 0.0, 0.5])
+    assert amg.lumped(A, 0.0) is A
+
+
+def test_a_solve_with_a_lumped_v_cycle_converges_to_the_exact_matrixs_solution():
+    """The V-cycle smooths the lumped matrix (on the lattice Laplacian less than half its entries) and its hierarchy
+    is built from it; the Krylov loop uses A, so the solution is A's to the tolerance - not the lumped matrix's,
+    which differs by far more."""
+    A = _kernel_laplacian()
+    S = amg.lumped(A, 0.2)
+    assert S.nnz < 0.5 * A.nnz
+    x_true = np.random.default_rng(21).random(A.shape[0])
+    b = A @ x_true
+    h = amg.Hierarchy.from_matrix(S, "ruge_stuben")
+    x, its, res = amg.bicgstab_amg(A, b, np.zeros_like(b), h, 1e-10, 200, 1, lump=0.2)
+    assert res <= 1e-10 and np.linalg.norm(b - A @ x) <= 1e-10 * np.linalg.norm(b)
+    np.testing.assert_allclose(x, x_true, rtol=0, atol=1e-6)
+    assert np.abs(sp.linalg.spsolve(S.tocsc(), b) - x_true).max() > 1e-3  # the lumped system's solution is another
+    full = amg.bicgstab_amg(A, b, np.zeros_like(b), amg.Hierarchy.from_matrix(A, "ruge_stuben"), 1e-10, 200, 1)
+    assert its <= full[1] + 2  # a V-cycle nearly as good
+
+
+def test_a_lumped_solve_gives_the_same_bits_on_one_and_two_threads():
+    A = _kernel_laplacian(48)  # several smoothing blocks
+    b = A @ np.random.default_rng(22).random(A.shape[0])
+    h = amg.Hierarchy.from_matrix(amg.lumped(A, 0.2), "ruge_stuben")
+    before = numba.get_num_threads()
+    out = []
+    try:
+        for threads in (1, min(2, numba.config.NUMBA_NUM_THREADS)):
+            numba.set_num_threads(threads)
+            out.append(amg.bicgstab_amg(A, b, np.zeros_like(b), h, 1e-9, 200, 1, lump=0.2))
+    finally:
+        numba.set_num_threads(before)
+    assert out[0][1] == out[1][1] and np.array_equal(out[0][0], out[1][0])
+
+
+def test_the_cases_smoothing_lump_reaches_the_compiled_solver_and_its_hierarchy():
+    from isph.setup.cases import load_case
+    from isph.solver.linear_solvers import linear_solver
+
+    solver = linear_solver(load_case("dam_break").solver.ppe)
+    assert solver.lump == 0.2
+    assert linear_solver(load_case("dam_break", ["solver.ppe.smoothing_lump=0"]).solver.ppe).lump == 0.0
+    A = _kernel_laplacian(30)
+    fine_nnz = [solver._build(A).a[4][1], CompiledAMGSolver(1e-8, 100, lump=0.0)._build(A).a[4][1]]
+    assert fine_nnz[0] < fine_nnz[1]  # the first coarse level is built from the lumped matrix: fewer entries

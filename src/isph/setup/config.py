@@ -117,6 +117,11 @@ class PPE:
                            "largest residuals and two rings of their neighbours before the first V-cycle (compiled "
                            "backend; the rows that hold 99.9% of its squared residual, none where they are more "
                            "than 30% of all rows); 0 = none", lo=0, hi=20)
+    smoothing_lump: float = _f(0.2, "float", "-", "the V-cycle smooths (and the AMG hierarchy is built from) the "
+                               "PPE matrix with each row's off-diagonal entries below this share of its largest "
+                               "moved onto the diagonal, the row sums kept (compiled backend; the Krylov loop "
+                               "keeps the exact matrix, so the solution is the same to the tolerance); 0 = the "
+                               "full matrix", lo=0.0, hi=1.0)
     amg_reuse: int = _f(50, "int", "steps", "keep the AMG hierarchy for up to this many steps (rebuilt sooner once "
                         "its solves needed 8 iterations more than its first one, summed, or one needed more than "
                         "1.5 times its first count + 2); 0 = rebuild every step", lo=0, hi=1000)

@@ -19,6 +19,9 @@ preconditioned BiCGStab - V-cycles included - runs in one compiled call:
   for other blocks' columns only in the rows that have such columns (``reach``, :func:`_row_reach`): the
   same bits, one pass over such a level's matrix fewer a cycle and no per-entry test in most rows;
 * matrix-vector products row-parallel, dot products in fixed blocks (deterministic sums);
+* the V-cycle smooths a *lumped* fine matrix (``lump`` > 0, :func:`_lumped`): the weak couplings of each row
+  moved onto its diagonal, as in the sparsified AMG of Bienz et al. (2016); the Krylov loop keeps the
+  exact matrix, so the solution is that of A, and the sweeps read less than half the entries;
 * the cycle ends with one more serial sweep over the wall particles' rows and the fluid rows coupled
   to them (:func:`_wall_sweep`): where a surge runs along a wall, a kept hierarchy then needs no more
   iterations than a fresh one, and both fewer.
@@ -576,6 +579,72 @@ def _vcycle(f_ptr, f_idx, f_val, rhs, out, n_levels, sizes, vs, a_ptr, a_idx, a_
 
 
 @numba.njit(cache=True)
+def _lumped(ptr, idx, val, n, theta):
+    """The fine matrix the V-cycle smooths, and the inverse diagonal of ``A`` itself: each row's off-diagonal
+    entries smaller than ``theta`` times its largest one in magnitude (and its zeros) moved onto its diagonal, so
+    that the row sums stay (the lumped sparsification of Bienz, Falgout, Gropp, Olson & Schroder 2016); every
+    diagonal entry summed into the first. A row with no diagonal entry is kept whole. The order of the kept
+    entries is A's, so a row that stores its lower entries first still does. Returns (ptr, idx, val, dinv of A)."""
+    keep = np.zeros(idx.shape[0], dtype=np.bool_)
+    s_ptr = np.zeros(n + 1, dtype=ptr.dtype)
+    dinv = np.empty(n)
+    for i in range(n):
+        big = 0.0
+        d = 0.0
+        has_diagonal = False
+        for k in range(ptr[U(i)], ptr[U(i + 1)]):
+            j = idx[U(k)]
+            if j == i:
+                d += val[U(k)]
+                has_diagonal = True
+            else:
+                big = max(big, abs(val[U(k)]))
+        dinv[U(i)] = 1.0 / d if d != 0.0 else 0.0
+        first = True
+        c = 0
+        for k in range(ptr[U(i)], ptr[U(i + 1)]):
+            j = idx[U(k)]
+            a = abs(val[U(k)])
+            if not has_diagonal:
+                kept = True
+            elif j == i:
+                kept = first
+                first = False
+            else:
+                kept = a > 0.0 and a >= theta * big
+            keep[U(k)] = kept
+            c += kept
+        s_ptr[i + 1] = s_ptr[i] + c
+    s_idx = np.empty(s_ptr[n], dtype=idx.dtype)
+    s_val = np.empty(s_ptr[n])
+    for i in range(n):
+        q = s_ptr[i]
+        diagonal = -1
+        moved = 0.0
+        for k in range(ptr[U(i)], ptr[U(i + 1)]):
+            if keep[U(k)]:
+                s_idx[q] = idx[U(k)]
+                s_val[q] = val[U(k)]
+                if idx[U(k)] == i:
+                    diagonal = q
+                q += 1
+            else:
+                moved += val[U(k)]
+        if diagonal >= 0:
+            s_val[diagonal] += moved
+    return s_ptr, s_idx, s_val, dinv
+
+
+def lumped(A: sp.csr_matrix, theta: float) -> sp.csr_matrix:
+    """:func:`_lumped`'s matrix of A (A itself for theta = 0)."""
+    if theta <= 0.0:
+        return A
+    ptr, idx, val, _ = _lumped(A.indptr.astype(np.int64, copy=False), A.indices.astype(np.int32, copy=False),
+                               np.asarray(A.data, dtype=np.float64), A.shape[0], float(theta))
+    return sp.csr_matrix((val, idx, ptr), shape=A.shape)
+
+
+@numba.njit(cache=True)
 def _near_wall_rows(beside, lo, n):
     """The rows the cycle sweeps once more at its end (:func:`_wall_sweep`), ascending: those flagged in
     ``beside`` (the fluid rows coupled to a wall, flagged by :func:`_inverse_diagonal`'s pass) and the fine
@@ -763,15 +832,20 @@ def _start(f_ptr, f_idx, f_val, dinv, x, b, rtol, local_sweeps):
 @numba.njit(cache=True)
 def _bicgstab(f_ptr, f_idx, f_val, b, x, rtol, maxiter, n_levels, sizes, vs, a_ptr, a_idx, a_val, a_ps,
               a_zs, p_ptr, p_idx, p_val, p_ps, p_zs, r_ptr, r_idx, r_val, r_ps, r_zs, blocks, bs, lu, piv,
-              coarse_dinv, coarse_lower_first, coarse_reach, sweeps, wall_lo, beside, local_sweeps):
+              coarse_dinv, coarse_lower_first, coarse_reach, sweeps, wall_lo, beside, local_sweeps, lump):
     """Right-preconditioned BiCGStab (van der Vorst 1992), a V-cycle a preconditioner application, from x (overwritten;
-    first ``local_sweeps`` sweeps of :func:`_relax_large_residuals`). Returns (iterations, relative residual
-    recomputed from x). Rows >= ``wall_lo``: walls (see _cycle_workspace)."""
+    first ``local_sweeps`` sweeps of :func:`_relax_large_residuals`). The V-cycle's fine level is A lumped by
+    :func:`_lumped` (``lump`` > 0) or A. Returns (iterations, relative residual recomputed from x). Rows >=
+    ``wall_lo``: walls (see _cycle_workspace)."""
     n = b.shape[0]
+    if lump > 0.0:
+        s_ptr, s_idx, s_val, a_dinv = _lumped(f_ptr, f_idx, f_val, n, lump)
+    else:
+        s_ptr, s_idx, s_val, a_dinv = f_ptr, f_idx, f_val, np.empty(0)
     xw, bw, rw, xold, dinv, lower_first, reach, wall_rows, n_beside = _cycle_workspace(
-        f_ptr, f_idx, f_val, n, vs[n_levels], coarse_dinv, coarse_lower_first, wall_lo, beside, coarse_reach, blocks,
+        s_ptr, s_idx, s_val, n, vs[n_levels], coarse_dinv, coarse_lower_first, wall_lo, beside, coarse_reach, blocks,
         bs)
-    r, bnorm, rnorm = _start(f_ptr, f_idx, f_val, dinv, x, b, rtol, local_sweeps)
+    r, bnorm, rnorm = _start(f_ptr, f_idx, f_val, a_dinv if lump > 0.0 else dinv, x, b, rtol, local_sweeps)
     if rnorm <= rtol * bnorm:
         return 0, rnorm / bnorm if bnorm > 0.0 else 0.0
     rhat = r.copy()
@@ -786,7 +860,7 @@ def _bicgstab(f_ptr, f_idx, f_val, b, x, rtol, maxiter, n_levels, sizes, vs, a_p
         if rho == 0.0 or not np.isfinite(rho):
             break
         _direction(p, r, v, it, rho, rho_old, alpha, omega)
-        _vcycle(f_ptr, f_idx, f_val, p, phat, n_levels, sizes, vs, a_ptr, a_idx, a_val, a_ps, a_zs, p_ptr,
+        _vcycle(s_ptr, s_idx, s_val, p, phat, n_levels, sizes, vs, a_ptr, a_idx, a_val, a_ps, a_zs, p_ptr,
                 p_idx, p_val, p_ps, p_zs, r_ptr, r_idx, r_val, r_ps, r_zs, blocks, bs, lu, piv, dinv, lower_first,
                 reach, sweeps, xw, bw, rw, xold, wall_rows, n_beside)
         _spmv_sub(f_ptr, f_idx, f_val, 0, 0, n, phat, 0, v, 0, 0.0)
@@ -801,7 +875,7 @@ def _bicgstab(f_ptr, f_idx, f_val, b, x, rtol, maxiter, n_levels, sizes, vs, a_p
                 x[i] += alpha * phat[i]
             rnorm = snorm
             break
-        _vcycle(f_ptr, f_idx, f_val, s, shat, n_levels, sizes, vs, a_ptr, a_idx, a_val, a_ps, a_zs, p_ptr,
+        _vcycle(s_ptr, s_idx, s_val, s, shat, n_levels, sizes, vs, a_ptr, a_idx, a_val, a_ps, a_zs, p_ptr,
                 p_idx, p_val, p_ps, p_zs, r_ptr, r_idx, r_val, r_ps, r_zs, blocks, bs, lu, piv, dinv, lower_first,
                 reach, sweeps, xw, bw, rw, xold, wall_rows, n_beside)
         _spmv_sub(f_ptr, f_idx, f_val, 0, 0, n, shat, 0, t, 0, 0.0)
@@ -819,10 +893,12 @@ def _bicgstab(f_ptr, f_idx, f_val, b, x, rtol, maxiter, n_levels, sizes, vs, a_p
 
 def bicgstab_amg(A: sp.csr_matrix, b: np.ndarray, x0: np.ndarray, hierarchy: Hierarchy, rtol: float,
                  maxiter: int, sweeps: int = 2, wall_rows_from: int | None = None,
-                 beside_walls: bool = True, local_sweeps: int = 0) -> tuple[np.ndarray, int, float]:
+                 beside_walls: bool = True, local_sweeps: int = 0,
+                 lump: float = 0.0) -> tuple[np.ndarray, int, float]:
     """Solve A x = b by BiCGStab preconditioned with one V-cycle of ``hierarchy`` (its coarse levels;
-    the fine level is A itself), its rows from ``wall_rows_from`` on (the wall particles') and the rows
-    coupled to them (``beside_walls``; else those rows alone) swept once more at the end of each cycle
+    the fine level is A itself, lumped by :func:`_lumped` where ``lump`` > 0: the hierarchy should then be
+    built from :func:`lumped`'s matrix), its rows from ``wall_rows_from`` on (the wall particles') and the
+    rows coupled to them (``beside_walls``; else those rows alone) swept once more at the end of each cycle
     (:func:`_wall_sweep`; None: no rows); the warm start first relaxed where its residual is largest
     (``local_sweeps``: :func:`_relax_large_residuals`; 0: not). Returns (x, iterations, relative residual
     ||b - A x|| / ||b||)."""
@@ -834,7 +910,7 @@ def bicgstab_amg(A: sp.csr_matrix, b: np.ndarray, x0: np.ndarray, hierarchy: Hie
                          np.ascontiguousarray(b, float),
                          x, float(rtol), int(maxiter), h.n_levels, h.sizes, h.vec_start, *h.a, *h.p, *h.r,
                          h.blocks, h.block_start, h.lu, h.piv, h.dinv, h.lower_first, h.reach, int(sweeps),
-                         _tail(wall_rows_from, A.shape[0]), bool(beside_walls), int(local_sweeps))
+                         _tail(wall_rows_from, A.shape[0]), bool(beside_walls), int(local_sweeps), float(lump))
     return x, int(its), float(res)
 
 
@@ -843,10 +919,11 @@ def _tail(wall_rows_from: int | None, n: int) -> int:
 
 
 def vcycle(A: sp.csr_matrix, hierarchy: Hierarchy, rhs: np.ndarray, sweeps: int = 2,
-           wall_rows_from: int | None = None, beside_walls: bool = True) -> np.ndarray:
-    """One V-cycle from a zero guess (for tests and benchmarks)."""
+           wall_rows_from: int | None = None, beside_walls: bool = True, lump: float = 0.0) -> np.ndarray:
+    """One V-cycle from a zero guess (for tests and benchmarks); its fine level A lumped by ``lump``."""
     h = hierarchy
     out = np.empty(A.shape[0])
+    A = lumped(A, lump)
     f_ptr, f_idx = A.indptr.astype(np.int64, copy=False), A.indices.astype(np.int32, copy=False)
     xw, bw, rw, xold, dinv, lower_first, reach, wall_rows, n_beside = _cycle_workspace(
         f_ptr, f_idx, A.data, A.shape[0], h.vec_start[h.n_levels], h.dinv, h.lower_first,

@@ -8,7 +8,8 @@ resumed run stays bitwise identical.
 * ``compiled`` (default): BiCGStab preconditioned by one AMG V-cycle, the whole iteration in
   one Numba call (:mod:`isph.solver.amg`); the hierarchy (``solver.ppe.amg``) is built by pyamg and
   kept while it stays good; the warm start is first relaxed where its residual is largest
-  (``solver.ppe.local_sweeps``).
+  (``solver.ppe.local_sweeps``); the V-cycle smooths, and the hierarchy is built from, the matrix with
+  its weak couplings lumped onto the diagonal (``solver.ppe.smoothing_lump``, :func:`amg.lumped`).
 * ``scipy``: scipy's BiCGStab or GMRES (``solver.ppe.solver``) with pyamg's own V-cycle as
   preconditioner (or none), the reference implementation.
 * ``direct``: SuperLU (small cases only).
@@ -180,18 +181,19 @@ class CompiledAMGSolver(_AMGSolver):
     krylov_methods = ("bicgstab",)
 
     def __init__(self, rtol, max_iterations, amg_method="ruge_stuben", reuse_steps=10, sweeps=1,
-                 wall_sweep="beside_walls", local_sweeps=0, **kw):
+                 wall_sweep="beside_walls", local_sweeps=0, lump=0.0, **kw):
         super().__init__(rtol, max_iterations, amg_method, reuse_steps)
         self.sweeps = sweeps
         self.beside_walls = amg.WALL_SWEEPS.get(wall_sweep)
         self.local_sweeps = local_sweeps
+        self.lump = lump
 
     def _build(self, A):
-        return amg.Hierarchy.from_matrix(A, self.kept.method)
+        return amg.Hierarchy.from_matrix(amg.lumped(A, self.lump), self.kept.method)
 
     def _iterate(self, A, b, x0, h, bnorm, wall_rows_from):
         return amg.bicgstab_amg(A, b, x0, h, self.rtol, self.max_iterations, self.sweeps, wall_rows_from,
-                                self.beside_walls, self.local_sweeps)
+                                self.beside_walls, self.local_sweeps, self.lump)
 
 
 class ScipyAMGSolver(_AMGSolver):
@@ -273,13 +275,14 @@ class LinearSettings:
     smoothing_sweeps: int = 1
     wall_sweep: str = "beside_walls"
     local_sweeps: int = 0
+    smoothing_lump: float = 0.0
 
 
 def _compiled(s: LinearSettings) -> LinearSolver:
     if s.solver not in CompiledAMGSolver.krylov_methods:
         raise ValueError("solver.ppe.backend = 'compiled' runs BiCGStab; use backend = 'scipy' for gmres")
     return CompiledAMGSolver(s.rtol, s.max_iterations, s.amg, s.amg_reuse, s.smoothing_sweeps, s.wall_sweep,
-                             s.local_sweeps)
+                             s.local_sweeps, s.smoothing_lump)
 
 
 def _scipy(s: LinearSettings) -> LinearSolver:
@@ -313,7 +316,8 @@ def linear_solver(section) -> LinearSolver:
     """The linear solver a case's ``solver.ppe`` section (or a :class:`LinearSettings`) asks for."""
     s = section if isinstance(section, LinearSettings) else LinearSettings(
         section.solver, section.preconditioner, section.backend, section.amg, section.rtol, section.max_iterations,
-        section.amg_reuse, section.smoothing_sweeps, section.wall_sweep, section.local_sweeps)
+        section.amg_reuse, section.smoothing_sweeps, section.wall_sweep, section.local_sweeps,
+        section.smoothing_lump)
     return LINEAR_SOLVERS.get(s.solver)(s)
 
 
