@@ -66,6 +66,9 @@ LOCAL_RINGS = 2
 #: ... unless they are more than this share of the rows: the residual is then not concentrated, and sweeping most
 #: rows twice costs more than the iterations it saves (the Zhou case after its impact: 40-80% of the rows)
 LOCAL_MAX_SHARE = 0.3
+#: a row whose lumped diagonal (:func:`_lumped`) would keep less than this share of its own (or change its sign) is
+#: kept whole: a smoother dividing by a small diagonal would amplify its row's error
+LUMP_MIN_DIAGONAL = 0.5
 
 
 def _ruge_stuben(A: sp.csr_matrix, max_coarse: int):
@@ -579,41 +582,50 @@ def _vcycle(f_ptr, f_idx, f_val, rhs, out, n_levels, sizes, vs, a_ptr, a_idx, a_
 
 
 @numba.njit(cache=True)
+def _mark_lumped_row(ptr, idx, val, i, theta, keep):
+    """Marks in ``keep`` the entries of row i that :func:`_lumped` keeps; returns (their count, 1 / a_ii)."""
+    big = 0.0
+    d = 0.0
+    has_diagonal = False
+    for k in range(ptr[U(i)], ptr[U(i + 1)]):
+        if idx[U(k)] == i:
+            d += val[U(k)]
+            has_diagonal = True
+        else:
+            big = max(big, abs(val[U(k)]))
+    moved = 0.0
+    first = True
+    c = 0
+    for k in range(ptr[U(i)], ptr[U(i + 1)]):
+        a = abs(val[U(k)])
+        if idx[U(k)] == i:
+            kept = first
+            first = False
+        else:
+            kept = a > 0.0 and a >= theta * big
+            moved += 0.0 if kept else val[U(k)]
+        keep[U(k)] = kept
+        c += kept
+    if not has_diagonal or (d + moved) * d <= 0.0 or abs(d + moved) < LUMP_MIN_DIAGONAL * abs(d):
+        for k in range(ptr[U(i)], ptr[U(i + 1)]):
+            keep[U(k)] = True
+        c = ptr[U(i + 1)] - ptr[U(i)]
+    return c, (1.0 / d if d != 0.0 else 0.0)
+
+
+@numba.njit(cache=True)
 def _lumped(ptr, idx, val, n, theta):
     """The fine matrix the V-cycle smooths, and the inverse diagonal of ``A`` itself: each row's off-diagonal
     entries smaller than ``theta`` times its largest one in magnitude (and its zeros) moved onto its diagonal, so
     that the row sums stay (the lumped sparsification of Bienz, Falgout, Gropp, Olson & Schroder 2016); every
-    diagonal entry summed into the first. A row with no diagonal entry is kept whole. The order of the kept
-    entries is A's, so a row that stores its lower entries first still does. Returns (ptr, idx, val, dinv of A)."""
+    diagonal entry summed into the first. A row with no diagonal entry, or whose diagonal would fall below
+    ``LUMP_MIN_DIAGONAL`` of its own, is kept whole. The order of the kept entries is A's, so a row that stores its
+    lower entries first still does. Returns (ptr, idx, val, dinv of A)."""
     keep = np.zeros(idx.shape[0], dtype=np.bool_)
     s_ptr = np.zeros(n + 1, dtype=ptr.dtype)
     dinv = np.empty(n)
     for i in range(n):
-        big = 0.0
-        d = 0.0
-        has_diagonal = False
-        for k in range(ptr[U(i)], ptr[U(i + 1)]):
-            j = idx[U(k)]
-            if j == i:
-                d += val[U(k)]
-                has_diagonal = True
-            else:
-                big = max(big, abs(val[U(k)]))
-        dinv[U(i)] = 1.0 / d if d != 0.0 else 0.0
-        first = True
-        c = 0
-        for k in range(ptr[U(i)], ptr[U(i + 1)]):
-            j = idx[U(k)]
-            a = abs(val[U(k)])
-            if not has_diagonal:
-                kept = True
-            elif j == i:
-                kept = first
-                first = False
-            else:
-                kept = a > 0.0 and a >= theta * big
-            keep[U(k)] = kept
-            c += kept
+        c, dinv[U(i)] = _mark_lumped_row(ptr, idx, val, i, theta, keep)
         s_ptr[i + 1] = s_ptr[i] + c
     s_idx = np.empty(s_ptr[n], dtype=idx.dtype)
     s_val = np.empty(s_ptr[n])
@@ -625,7 +637,7 @@ def _lumped(ptr, idx, val, n, theta):
             if keep[U(k)]:
                 s_idx[q] = idx[U(k)]
                 s_val[q] = val[U(k)]
-                if idx[U(k)] == i:
+                if idx[U(k)] == i and diagonal < 0:
                     diagonal = q
                 q += 1
             else:
