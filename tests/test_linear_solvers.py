@@ -557,7 +557,6 @@ def test_lumping_moves_each_rows_weak_couplings_onto_its_diagonal_and_keeps_the_
     assert amg.lumped(A, 0.0) is A
 
 
-
 def test_a_row_whose_lumped_diagonal_would_fall_below_half_its_own_is_kept_whole():
     """Row 0: diagonal 1, one strong coupling and ten weak ones summing to -0.6; lumped, its diagonal would be 0.4,
     and a sweep dividing by it would amplify the row's error, so the row stays as it is. Row 1 is lumped."""
@@ -571,6 +570,7 @@ def test_a_row_whose_lumped_diagonal_would_fall_below_half_its_own_is_kept_whole
     S = amg.lumped(A, 0.2)
     np.testing.assert_array_equal(S[0].toarray(), A[0].toarray())
     np.testing.assert_allclose(S[1].toarray().ravel()[:3], [0.0, 1.95, -1.0])
+
 
 def test_a_solve_with_a_lumped_v_cycle_converges_to_the_exact_matrixs_solution():
     """The V-cycle smooths the lumped matrix (on the lattice Laplacian less than half its entries) and its hierarchy
