@@ -362,7 +362,8 @@ def _gs_block_from_zero(ptr, idx, val, p0, z0, dinv, x, b, o, lo, hi):
     """The forward sweep of :func:`_gs_block` from x = 0 (the pre-smoothing of a V-cycle): only the
     entries lo <= j < i are non-zero, and they are the start of each row (``_inverse_diagonal``
     checked that), so the row is read up to its first entry j >= i. The same values as the full
-    sweep: the entries it skips multiply zeros."""
+    sweep: the entries it skips multiply zeros. :func:`_gs_from_zero_residual` repeats this loop on purpose (as
+    one inlined row function Numba made both sweeps 1.6-2x slower)."""
     for i in range(lo, hi):
         acc = b[U(o + i)]
         for k in range(ptr[U(p0 + i)], ptr[U(p0 + i + 1)]):

@@ -263,7 +263,9 @@ class ScipyKrylov:
 
 @dataclass(frozen=True)
 class LinearSettings:
-    """The ``solver.ppe`` keys of the linear solve (docs/cases.md)."""
+    """The ``solver.ppe`` keys of the linear solve (docs/cases.md). Its defaults are the plain method, with the
+    relaxed start (``local_sweeps``) and the lumped cycle (``smoothing_lump``) off; a case's defaults, with both
+    on, are in :mod:`isph.setup.config`."""
 
     solver: str = "bicgstab"
     preconditioner: str = "amg"
